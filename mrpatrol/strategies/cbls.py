@@ -57,6 +57,7 @@ from mrpatrol.strategies.intentions import (
     INTENT,
     IntentExpiry,
     clear_slot,
+    grow_slots,
 )
 from mrpatrol.strategies.shared_idleness import START_BIAS
 
@@ -171,8 +172,9 @@ class CBLS(Strategy):
         last, count, avg, fork = self.last, self.count, self.avg, self._fork
         te = self.t_event
         ex = self.expiry
-        delivered, origin = (ex.delivered, ex.origin) if ex.ttl is not None else (None, None)
-        for msg, t in self.inbox:
+        held = ex.held if ex.ttl is not None else [None] * len(intent)
+        for item in self.inbox:
+            msg, t = item
             if msg.kind != INTENT or msg.sender == me:
                 if msg.kind == FAIL:
                     clear_slot(intent, cnt, msg.sender)
@@ -189,13 +191,12 @@ class CBLS(Strategy):
                 avg[reached] = (avg[reached] * k + stale) / (k + 1)
             last[reached] = te = t
             s = msg.sender
-            if s >= len(intent):  # a robot that joined
-                intent.extend([-1] * (s + 1 - len(intent)))
-                ex.grow(s + 1)
-            if delivered is not None:
-                delivered[s] = t
-                origin[s] = reached
-            old = intent[s]
+            try:
+                old = intent[s]
+            except IndexError:  # a robot that joined (zero cost on the common path)
+                grow_slots(s + 1, intent, ex, held)
+                old = -1
+            held[s] = item
             if old != nxt:
                 if old >= 0:
                     cnt[old] -= 1

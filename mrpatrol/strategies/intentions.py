@@ -37,9 +37,10 @@ DEFAULT_INTENT_TTL = 100.0
 class IntentExpiry:
     """Expiry of the intention slots of one robot (see the module docstring).
 
-    The hot path (every delivered intention) only stores the delivery time and the
-    reached vertex of the sender's slot (:attr:`delivered`, :attr:`origin`, written by
-    :func:`apply_arrival_messages`); :meth:`expire` first compares the oldest delivery with
+    The hot path (every delivered intention) only stores the sender's last queued
+    ``(message, delivery time)`` pair in its slot of :attr:`held` (one store, written by
+    :func:`apply_arrival_messages`: the message gives the announced edge, the pair its
+    delivery time); :meth:`expire` first compares the oldest delivery with
     a lower bound on every time-to-live (``ttl × max(1 s, shortest edge's travel time)``),
     so a static run pays one ``min`` over the team per decision.
 
@@ -53,12 +54,12 @@ class IntentExpiry:
         The initial team size (slots grow with the sender ids heard).
     """
 
-    __slots__ = ("bound", "delivered", "graph", "next_check", "origin", "speed", "ttl")
+    __slots__ = ("bound", "graph", "held", "next_check", "speed", "ttl")
 
     def __init__(self, graph: PatrolGraph, ttl: float | None, n_agents: int) -> None:
         self.ttl = ttl
-        self.delivered: list[float] = [math.inf] * n_agents
-        self.origin: list[int] = [-1] * n_agents
+        #: per sender, its last ``(intent message, delivery time)``; None: no intention held
+        self.held: list[tuple[Message, float] | None] = [None] * n_agents
         self.speed = 1.0
         #: no slot can expire before this time (a lower bound, see :meth:`expire`)
         self.next_check = -math.inf
@@ -76,10 +77,9 @@ class IntentExpiry:
 
     def grow(self, n: int) -> None:
         """Make room for sender ids below ``n``."""
-        k = n - len(self.delivered)
+        k = n - len(self.held)
         if k > 0:
-            self.delivered.extend([math.inf] * k)
-            self.origin.extend([-1] * k)
+            self.held.extend([None] * k)
 
     def lifetime(self, reached: int, nxt: int) -> float:
         """How long an intention ``reached → nxt`` lives, in seconds."""
@@ -100,28 +100,27 @@ class IntentExpiry:
         """
         if t <= self.next_check:
             return
-        delivered = self.delivered
-        if not delivered:
-            return
-        oldest = min(delivered)
+        held = self.held
+        oldest = min((item[1] for item in held if item is not None), default=math.inf)
         if oldest == math.inf:  # no intention held: any new one sets a finite time
             return
         if t - oldest <= self.bound:
             self.next_check = oldest + self.bound
             return
-        origin, bound = self.origin, self.bound
-        for s, d in enumerate(delivered):
-            if d == math.inf:
+        bound = self.bound
+        for s, item in enumerate(held):
+            if item is None:
                 continue
             nxt = intent[s]
             if nxt < 0:  # cleared by an announced failure
-                delivered[s] = math.inf
+                held[s] = None
                 continue
+            msg, d = item
             age = t - d
-            if age > bound and age > self.lifetime(origin[s], nxt):
+            if age > bound and age > self.lifetime(msg.data[0], nxt):
                 counts[nxt] -= 1
                 intent[s] = -1
-                delivered[s] = math.inf
+                held[s] = None
         self.next_check = -math.inf  # slots older than the bound remain: check again next time
 
 
@@ -143,12 +142,12 @@ def apply_arrival_messages(box: list[tuple[Message, float]], belief: IdlenessBel
     intention ends.
     """
     last, amin = belief.last, belief.amin
-    n_slots = len(intent)
     if expiry is not None and expiry.ttl is not None:
-        delivered, origin = expiry.delivered, expiry.origin
+        held: list = expiry.held
     else:  # nothing expires: write into a scratch list (cheaper than a test per message)
-        delivered = origin = [0.0] * n_slots
-    for msg, t in box:
+        held = [None] * len(intent)
+    for item in box:
+        msg, t = item
         if msg.kind not in kinds or msg.sender == me:
             if msg.kind == FAIL:
                 clear_slot(intent, counts, msg.sender)
@@ -161,20 +160,65 @@ def apply_arrival_messages(box: list[tuple[Message, float]], belief: IdlenessBel
                 amin = -1
         if len(data) > 1:
             s, nxt = msg.sender, data[1]
-            if s >= n_slots:  # a robot that joined
-                intent.extend([-1] * (s + 1 - n_slots))
-                n_slots = len(intent)
-                if expiry is not None:
-                    expiry.grow(s + 1)
-                if len(delivered) < n_slots:  # the scratch list
-                    delivered.extend([0.0] * (n_slots - len(delivered)))
-            old = intent[s]
+            try:
+                old = intent[s]
+            except IndexError:  # a robot that joined (zero cost on the common path)
+                grow_slots(s + 1, intent, expiry, held)
+                old = -1
             if old != nxt:
                 if old >= 0:
                     counts[old] -= 1
                 intent[s] = nxt
                 counts[nxt] += 1
-            delivered[s] = t
-            origin[s] = reached
+            held[s] = item
     belief.amin = amin
     box.clear()
+
+
+def apply_intent_messages(box: list[tuple[Message, float]], belief: IdlenessBelief,
+                          intent: list[int], counts: list[int], me: int,
+                          expiry: IntentExpiry | None = None) -> None:
+    """:func:`apply_arrival_messages` for a team that sends only ``intent(reached, next)``
+    (SUNS, MNS, SEBS): the same result, with one unpacking per message instead of a
+    length test and two subscripts — the hottest loop of a team run."""
+    last, amin = belief.last, belief.amin
+    if expiry is not None and expiry.ttl is not None:
+        held: list = expiry.held
+    else:  # nothing expires: write into a scratch list (cheaper than a test per message)
+        held = [None] * len(intent)
+    for item in box:
+        msg, t = item
+        if msg.kind != INTENT or msg.sender == me:
+            if msg.kind == FAIL:
+                clear_slot(intent, counts, msg.sender)
+            continue
+        reached, nxt = msg.data
+        if t > last[reached]:
+            last[reached] = t
+            if reached == amin:
+                amin = -1
+        s = msg.sender
+        try:
+            old = intent[s]
+        except IndexError:  # a robot that joined (zero cost on the common path)
+            grow_slots(s + 1, intent, expiry, held)
+            old = -1
+        if old != nxt:
+            if old >= 0:
+                counts[old] -= 1
+            intent[s] = nxt
+            counts[nxt] += 1
+        held[s] = item
+    belief.amin = amin
+    box.clear()
+
+
+def grow_slots(n: int, intent: list[int], expiry: IntentExpiry | None, scratch: list) -> None:
+    """Make room for sender ids below ``n`` (a robot that joined) in ``intent``, in
+    ``expiry``'s slots and in the ``scratch`` list standing in for them."""
+    if len(intent) < n:
+        intent.extend([-1] * (n - len(intent)))
+    if expiry is not None:
+        expiry.grow(n)
+    if len(scratch) < n:
+        scratch.extend([None] * (n - len(scratch)))

@@ -32,7 +32,7 @@ from mrpatrol.strategies.intentions import (
     DEFAULT_INTENT_TTL,
     INTENT,
     IntentExpiry,
-    apply_arrival_messages,
+    apply_intent_messages,
 )
 from mrpatrol.strategies.local_view import local_views
 from mrpatrol.strategies.open_world import finite_eccentricity, is_cut
@@ -129,8 +129,8 @@ class NeuralStrategy(Strategy):
         """Recompute graph-derived tables of the network (SUNS's edge features)."""
 
     def read_inbox(self) -> None:
-        apply_arrival_messages(self.inbox, self.belief, self.intent, self.n_intent,
-                               self.agent_id, (INTENT,), self.expiry)
+        apply_intent_messages(self.inbox, self.belief, self.intent, self.n_intent,
+                              self.agent_id, self.expiry)
 
     def on_pass(self, vertex: int, t: float) -> None:
         if self.inbox:

@@ -28,7 +28,12 @@ from collections.abc import Sequence
 from typing import Any, ClassVar
 
 from mrpatrol.strategies.base import IdlenessBelief, Message, Strategy
-from mrpatrol.strategies.intentions import INTENT, IntentExpiry, apply_arrival_messages
+from mrpatrol.strategies.intentions import (
+    INTENT,
+    IntentExpiry,
+    apply_arrival_messages,
+    apply_intent_messages,
+)
 
 #: patrolling_sim's initial last-visit time of the start vertex
 START_BIAS = 0.1
@@ -96,8 +101,12 @@ class SharedIdleness(OwnIdleness):
         raise NotImplementedError
 
     def read_inbox(self) -> None:
-        apply_arrival_messages(self.inbox, self.belief, self.intent, self.n_intent,
-                               self.agent_id, expiry=self.expiry)
+        if self.message_kind == INTENT:  # a team that sends only intentions: the fast loop
+            apply_intent_messages(self.inbox, self.belief, self.intent, self.n_intent,
+                                  self.agent_id, self.expiry)
+        else:
+            apply_arrival_messages(self.inbox, self.belief, self.intent, self.n_intent,
+                                   self.agent_id, expiry=self.expiry)
 
     def on_pass(self, vertex: int, t: float) -> None:
         if self.inbox:

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import yaml
-
 from mrpatrol.errors import ConfigError
 
 
@@ -21,6 +19,8 @@ def load_yaml(text: str, source: object, label: str = "YAML") -> Any:
     ...
     mrpatrol.errors.ConfigError: s.yaml: invalid YAML at line 1: expected ',' or ']', but got '<stream end>'
     """
+    import yaml  # here, not at module level: ``import mrpatrol`` stays free of PyYAML
+
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:

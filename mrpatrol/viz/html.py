@@ -5,6 +5,12 @@ positions are linear along them) and the visits per vertex (idleness = t − las
 as little-endian typed arrays in base64, with times in integer milliseconds. A 6 h,
 12-robot DIAG_floor1 run is about 2–3 MB. The JavaScript and CSS live in ``assets/``
 and are inlined; the floor plan is an inline PNG.
+
+Open-world runs add a small ``world`` block (:func:`world_data`): each robot's join and
+fail time, the closed intervals and slow segments of the edges that change (with the
+colour of each factor) and the labelled change times; the page hides a robot before it
+joins, greys it from its fail time, dashes an edge while closed, colours it while slowed
+and marks the changes on the idleness chart.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from mrpatrol.viz.mapplot import EDGE_COLOUR, IDLENESS_CMAP, map_bounds
 from mrpatrol.viz.replay import ROBOT_RGB
 from mrpatrol.viz.run_info import RunInfo
 from mrpatrol.viz.timeline import colour_scale_max
+from mrpatrol.viz.world import CLOSED_RGB, FAILED_RGB, World, slow_colour
 
 TIME_UNIT = 0.001  # seconds per integer tick in the page
 SPEEDS = (1, 5, 10, 30, 60, 120, 300, 600, 1800)
@@ -90,6 +97,36 @@ def window_visits(run: RunInfo, t_from: float, t_to: float) -> dict[str, Any]:
             "time": _ticks(time[keep], t_to), "count": int(keep.sum())}
 
 
+def _time_or_none(t: float) -> float | None:
+    """A finite time, or None (JSON null) for "never"."""
+    return float(t) if np.isfinite(t) else None
+
+
+def world_data(run: RunInfo) -> dict[str, Any]:
+    """The open-world state the page needs (JSON-ready; see the module notes).
+
+    ``robots``: ``join`` / ``fail`` times per robot id (``fail`` null: never).
+    ``edges``: one entry per closed interval or slow segment, ``{"edge": row of the
+    embedded edge list, "state": "closed" | "slow", "start", "end" (null: never),
+    "factor", "colour"}``. ``events``: ``{"t", "label"}`` per change instant.
+    """
+    tr = run.trace
+    world = World.of(tr)
+    rgb = "rgb({},{},{})".format
+    rows = {(min(int(a), int(b)), max(int(a), int(b))): j for j, (a, b) in enumerate(tr.graph.edges)}
+    edges: list[dict[str, Any]] = []
+    for (u, v), spans in world.edges.closed.items():
+        edges += [{"edge": rows[(u, v)], "state": "closed", "start": a, "end": _time_or_none(b),
+                   "factor": 1.0, "colour": rgb(*CLOSED_RGB)} for a, b in spans]
+    for (u, v), segs in world.edges.factors.items():
+        edges += [{"edge": rows[(u, v)], "state": "slow", "start": a, "end": _time_or_none(b),
+                   "factor": f, "colour": rgb(*slow_colour(f, world.max_factor))} for a, b, f in segs]
+    return {"robots": {"join": world.team.join_time.tolist(),
+                       "fail": [_time_or_none(t) for t in world.team.fail_time]},
+            "edges": edges, "events": [{"t": t, "label": label} for t, label in world.markers()],
+            "failed_colour": rgb(*FAILED_RGB), "max_factor": world.max_factor}
+
+
 def floorplan_png(floorplan: FloorPlan, fade: float = 0.4) -> str:
     """The floor plan as a faded grey PNG data URI (as drawn by the static figures)."""
     from PIL import Image
@@ -130,6 +167,7 @@ def page_data(run: RunInfo, floorplan: FloorPlan | None, t_from: float, t_to: fl
         "series": {"t0": s0, "mean": _typed(window.mean(axis=1), "float32"),
                    "max": _typed(window.max(axis=1), "float32")},
         "cmap": _typed(lut, "uint8"), "floorplan": fp,
+        "world": world_data(run) if tr.events else None,
     }
 
 

@@ -76,11 +76,15 @@ def draw_floorplan(ax: Axes, floorplan: FloorPlan, fade: float = 0.4) -> None:
               interpolation="antialiased", zorder=0)
 
 
-def draw_edges(ax: Axes, graph: PatrolGraph, colour: str = EDGE_COLOUR, width: float = 1.2) -> None:
+def draw_edges(ax: Axes, graph: PatrolGraph, colour: str = EDGE_COLOUR, width: float = 1.2,
+               skip: np.ndarray | None = None) -> None:
+    """The edges as one line collection; ``skip`` (a mask over ``graph.edges``) leaves some
+    out, e.g. those an open-world replay draws per frame."""
     from matplotlib.collections import LineCollection
 
     xy = graph.positions
-    segs = np.stack([xy[graph.edges[:, 0]], xy[graph.edges[:, 1]]], axis=1)
+    edges = graph.edges if skip is None else graph.edges[~np.asarray(skip, bool)]
+    segs = np.stack([xy[edges[:, 0]], xy[edges[:, 1]]], axis=1)
     ax.add_collection(LineCollection(segs, colors=colour, linewidths=width, zorder=1))
 
 

@@ -6,6 +6,11 @@ title — and each frame is that background in palette mode with the moving part
 stamped on by Pillow: vertex discs coloured by instantaneous idleness, robots with their
 ids, and the clock. Palette frames need no per-frame colour quantisation, and the GIF
 writer stores only what changed between frames.
+
+Open-world runs (:mod:`mrpatrol.viz.world`): the edges that ever close or slow down are
+left out of the background and stamped on each frame — dashed grey while closed, coloured
+by their factor while slowed, as the other edges otherwise; a robot is not drawn before
+it joins and is drawn grey from its fail time on, where it stopped.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from mrpatrol.errors import MrpatrolError
 from mrpatrol.io.atomic import atomic_path
 from mrpatrol.viz.floorplan import FloorPlan
 from mrpatrol.viz.mapplot import (
+    EDGE_COLOUR,
     IDLENESS_CMAP,
     draw_edges,
     draw_floorplan,
@@ -32,6 +38,17 @@ from mrpatrol.viz.mapplot import (
 )
 from mrpatrol.viz.run_info import RunInfo
 from mrpatrol.viz.timeline import colour_scale_max, format_clock, frame_times, idleness_at
+from mrpatrol.viz.world import (
+    ABSENT,
+    CLOSED_RGB,
+    FAILED,
+    FAILED_RGB,
+    FASTER_RGB,
+    N_SLOW_LEVELS,
+    World,
+    slow_colour,
+    slow_level,
+)
 
 ROBOT_RGB = (220, 38, 38)
 N_BACKGROUND_COLOURS = 160
@@ -43,7 +60,8 @@ Progress = Callable[[int], None]
 
 @dataclass(frozen=True)
 class ReplayPlan:
-    """The frames of a replay: instants, robot positions (m) and vertex idleness (s)."""
+    """The frames of a replay: instants, robot positions (m), vertex idleness (s) and, for
+    open-world runs, each robot's state and each edge's state (:mod:`mrpatrol.viz.world`)."""
 
     times: np.ndarray  # (F,)
     positions: np.ndarray  # (F, n_agents, 2)
@@ -51,13 +69,19 @@ class ReplayPlan:
     speedup: float
     fps: float
     vmax: float
+    robots: np.ndarray | None = None  # (F, n_agents) ABSENT / ALIVE / FAILED
+    closed: np.ndarray | None = None  # (F, E) over the rows of graph.edges
+    factor: np.ndarray | None = None  # (F, E)
 
     @classmethod
     def build(cls, run: RunInfo, t_from: float, t_to: float, speedup: float, fps: float) -> ReplayPlan:
         times = frame_times(t_from, t_to, speedup, fps)
         idle = idleness_at(run.trace, times)
+        world = World.of(run.trace)
+        closed, factor = world.edge_states(run.trace.graph.edges, times)
         return cls(times=times, positions=run.trace.positions_at(times), idleness=idle,
-                   speedup=speedup, fps=fps, vmax=colour_scale_max(idle))
+                   speedup=speedup, fps=fps, vmax=colour_scale_max(idle),
+                   robots=world.robot_states(times), closed=closed, factor=factor)
 
     @property
     def n_frames(self) -> int:
@@ -83,13 +107,28 @@ def _fit_range(x0: float, x1: float, y0: float, y1: float, aw: int,
     return (cx - scale * aw / 2, cx + scale * aw / 2), (cy - scale * ah / 2, cy + scale * ah / 2)
 
 
-def _palette_background(rgb: np.ndarray) -> tuple[Any, int, int, int, int]:
+@dataclass(frozen=True)
+class _Inks:
+    """Palette indices frames draw with."""
+
+    cmap: int
+    black: int
+    white: int
+    robot: int
+    failed: int
+    edge: int
+    closed: int
+    faster: int
+    slow: int  # first of N_SLOW_LEVELS
+
+
+def _palette_background(rgb: np.ndarray, max_factor: float = 2.0) -> tuple[Any, _Inks]:
     """The static picture in palette mode, and the indices frames draw with.
 
     Palette: the picture's own 160 colours (median cut), then the colour map's 64 levels,
-    a 16-step grey ramp and the robot red; the last entries stay free so the GIF writer
-    can mark unchanged pixels transparent. Returns (image, first colour-map index, black,
-    white, robot).
+    a 16-step grey ramp, the robot red, and the open-world inks (failed robot, plain,
+    closed and faster edge, 8 slow-down levels); the last entries stay free so the GIF
+    writer can mark unchanged pixels transparent.
     """
     import matplotlib
     from PIL import Image
@@ -105,9 +144,18 @@ def _palette_background(rgb: np.ndarray) -> tuple[Any, int, int, int, int]:
         pal += [int(g)] * 3
     robot = len(pal) // 3
     pal += list(ROBOT_RGB)
+    failed = len(pal) // 3
+    edge_rgb = [int(EDGE_COLOUR[i:i + 2], 16) for i in (1, 3, 5)]
+    pal += [*FAILED_RGB, *edge_rgb, *CLOSED_RGB, *FASTER_RGB]
+    slow = len(pal) // 3
+    for level in range(N_SLOW_LEVELS):
+        f = max_factor ** (level / (N_SLOW_LEVELS - 1)) if max_factor > 1 else 2.0
+        pal += list(slow_colour(max(f, 1.0 + 1e-9), max(max_factor, 1.0 + 1e-9)))
     bg.putpalette(pal)
     snapped = _snap_to_palette(bg, rgb, pal, first=N_BACKGROUND_COLOURS)
-    return snapped, N_BACKGROUND_COLOURS, grey, grey + 15, robot
+    inks = _Inks(N_BACKGROUND_COLOURS, grey, grey + 15, robot, failed, failed + 1, failed + 2,
+                 failed + 3, slow)
+    return snapped, inks
 
 
 def _snap_to_palette(bg: Any, rgb: np.ndarray, palette: list[int], first: int,
@@ -152,7 +200,8 @@ class FrameRenderer:
         # title and clock share one strip above the map when they fit side by side
         room = width_px - MARGIN_PX["left"] - MARGIN_PX["right"]
         two_lines = _font(15).getlength(run.title()) + clock_w + 40 > room
-        drawn = self._draw_background(run, floorplan, vmax, width_px, two_lines)
+        self.world = World.of(run.trace)
+        drawn = self._draw_background(run, floorplan, vmax, width_px, two_lines, self.world)
         bg_rgb = drawn.rgb
         self.origin_px = drawn.origin_px  # image pixel of the metre point (0, 0)
         self.size = (bg_rgb.shape[1], bg_rgb.shape[0])
@@ -160,7 +209,8 @@ class FrameRenderer:
         self.px_per_m = drawn.px_per_m
         self.axes_box = drawn.axes_box  # left, top, right, bottom in image pixels
 
-        self.background, self.cmap_base, self.black, self.white, self.robot = _palette_background(bg_rgb)
+        self.background, self.ink = _palette_background(bg_rgb, self.world.max_factor)
+        self.changed_edges = np.flatnonzero(self.world.changed)
 
         lengths = graph.edge_lengths
         typical = float(np.percentile(lengths, 20)) if len(lengths) else 1.0
@@ -172,7 +222,7 @@ class FrameRenderer:
     # ------------------------------------------------------------------ background
     @staticmethod
     def _draw_background(run: RunInfo, floorplan: FloorPlan | None, vmax: float, width_px: int,
-                         two_lines: bool = False) -> _Background:
+                         two_lines: bool = False, world: World | None = None) -> _Background:
         import matplotlib
         from matplotlib.lines import Line2D
 
@@ -183,7 +233,8 @@ class FrameRenderer:
         # explicit pixel layout: equal-aspect axes, a title/clock strip above, labels and legend
         # below, the colour bar to the right
         m = MARGIN_PX
-        left, right, bottom = m["left"], m["right"], m["bottom"]
+        extra = _open_world_legend(world) if world is not None and world.has_events else []
+        left, right, bottom = m["left"], m["right"], m["bottom"] + (20 if len(extra) > 1 else 0)
         top = m["top_two_lines"] if two_lines else m["top"]
         aw = width_px - left - right
         ah = round(min(max(aw * (y1 - y0) / (x1 - x0), 160), 1.5 * aw))
@@ -198,19 +249,20 @@ class FrameRenderer:
         ax.set_ylim(*_fit_range(x0, x1, y0, y1, aw, ah)[1])
         if floorplan is not None:
             draw_floorplan(ax, floorplan)
-        draw_edges(ax, graph)
+        draw_edges(ax, graph, skip=None if world is None else world.changed)
         ax.set_title(run.title(), loc="left", fontsize=11, pad=24 if two_lines else 6)
         cax = fig.add_axes(((left + aw + 12) / width_px, (height_px - top - ah) / height_px,
                             14 / width_px, ah / height_px))
         sm = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, vmax), cmap=IDLENESS_CMAP)
         fig.colorbar(sm, cax=cax, label="vertex idleness (s)", extend="max")
-        fig.legend(handles=[
+        handles = [
             Line2D([], [], ls="", marker="o", ms=7, mfc=matplotlib.colormaps[IDLENESS_CMAP](0.6),
                    mec="black", label="vertex (colour = idleness)"),
             Line2D([], [], ls="", marker="o", ms=10, mfc=np.array(ROBOT_RGB) / 255, mec="black",
-                   label="robot (number = id)")],
-            loc="lower left", bbox_to_anchor=(left / width_px, 0.0), ncols=2, frameon=False,
-            fontsize=9)
+                   label="robot (number = id)"),
+            *extra]
+        fig.legend(handles=handles, loc="lower left", bbox_to_anchor=(left / width_px, 0.0),
+                   ncols=min(len(handles), 3), frameon=False, fontsize=9)
         fig.canvas.draw()
         rgb = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
         h = rgb.shape[0]
@@ -230,31 +282,96 @@ class FrameRenderer:
         return np.column_stack([ox + xy[:, 0] * self.px_per_m, oy - xy[:, 1] * self.px_per_m])
 
     # ------------------------------------------------------------------ frames
-    def frame(self, t: float, positions: np.ndarray, idleness: np.ndarray) -> Any:
-        """One palette image: background + vertex discs + robots + clock."""
+    def edge_ink(self, closed: bool, factor: float) -> tuple[int, bool]:
+        """(palette index, dashed) of a changing edge in its state."""
+        if closed:
+            return self.ink.closed, True
+        if factor == 1.0:
+            return self.ink.edge, False
+        if factor < 1.0:
+            return self.ink.faster, False
+        return self.ink.slow + slow_level(factor, self.world.max_factor), False
+
+    def _draw_changed_edges(self, draw: Any, closed: np.ndarray, factor: np.ndarray) -> None:
+        xy = self.vertex_px
+        edges = self.run.trace.graph.edges
+        for j in self.changed_edges:
+            ink, dashed = self.edge_ink(bool(closed[j]), float(factor[j]))
+            p, q = xy[edges[j, 0]], xy[edges[j, 1]]
+            width = 2 if factor[j] == 1.0 or dashed else 3
+            if not dashed:
+                draw.line((*p, *q), fill=ink, width=width)
+                continue
+            length = float(np.hypot(*(q - p)))
+            for s0 in np.arange(0.0, length, 10.0):  # 6 px dashes, 4 px gaps
+                s1 = min(s0 + 6.0, length)
+                a, b = p + (q - p) * s0 / length, p + (q - p) * s1 / length
+                draw.line((*a, *b), fill=ink, width=width)
+
+    def frame(self, t: float, positions: np.ndarray, idleness: np.ndarray,
+              robots: np.ndarray | None = None, closed: np.ndarray | None = None,
+              factor: np.ndarray | None = None) -> Any:
+        """One palette image: background + changing edges + vertex discs + robots + clock.
+
+        ``robots`` / ``closed`` / ``factor`` (the open-world state at ``t``, see
+        :class:`ReplayPlan`) are computed from the trace when not given.
+        """
         from PIL import ImageDraw
 
         im = self.background.copy()
         draw = ImageDraw.Draw(im)
+        ink = self.ink
+        if len(self.changed_edges):
+            if closed is None or factor is None:
+                closed, factor = (x[0] for x in self.world.edge_states(self.run.trace.graph.edges, [t]))
+            self._draw_changed_edges(draw, closed, factor)
+        if robots is None:
+            robots = self.world.robot_states(np.array([t]))[0]
         level = np.clip(idleness / self.vmax, 0, 1) * (N_CMAP_LEVELS - 1)
-        colours = self.cmap_base + np.round(level).astype(int)
+        colours = ink.cmap + np.round(level).astype(int)
         r = self.vertex_r
         for (x, y), c in zip(self.vertex_px, colours, strict=True):
-            draw.ellipse((x - r, y - r, x + r, y + r), fill=int(c), outline=self.black)
+            draw.ellipse((x - r, y - r, x + r, y + r), fill=int(c), outline=ink.black)
         rr = self.robot_r
-        for a, (x, y) in enumerate(self.to_pixels(positions)):
-            draw.ellipse((x - rr, y - rr, x + rr, y + rr), fill=self.robot, outline=self.black, width=1)
-            draw.text((x, y + 0.5), str(a), fill=self.white, font=self.id_fonts[a >= 10], anchor="mm")
+        pixels = self.to_pixels(positions)
+        # failed robots first, so a live robot passing over one stays visible
+        for a in sorted(range(len(pixels)), key=lambda a: robots[a] != FAILED):
+            if robots[a] == ABSENT:
+                continue
+            x, y = pixels[a]
+            fill = ink.failed if robots[a] == FAILED else ink.robot
+            draw.ellipse((x - rr, y - rr, x + rr, y + rr), fill=fill, outline=ink.black, width=1)
+            draw.text((x, y + 0.5), str(a), fill=ink.white, font=self.id_fonts[a >= 10], anchor="mm")
         _, top, right, _ = self.axes_box
         label = f"t = {format_clock(t)}   ({self.speedup:g}×)"
-        draw.text((right, top - 5), label, fill=self.black, font=self.clock_font, anchor="rd")
+        draw.text((right, top - 5), label, fill=ink.black, font=self.clock_font, anchor="rd")
         return im
 
     def frames(self, plan: ReplayPlan, progress: Progress | None = None) -> Iterator[Any]:
         for f in range(plan.n_frames):
-            yield self.frame(float(plan.times[f]), plan.positions[f], plan.idleness[f])
+            yield self.frame(float(plan.times[f]), plan.positions[f], plan.idleness[f],
+                             None if plan.robots is None else plan.robots[f],
+                             None if plan.closed is None else plan.closed[f],
+                             None if plan.factor is None else plan.factor[f])
             if progress is not None:
                 progress(f + 1)
+
+
+def _open_world_legend(world: World) -> list[Any]:
+    """Legend entries for what only open-world runs show."""
+    from matplotlib.lines import Line2D
+
+    out = []
+    if (world.team.fail_time < np.inf).any():
+        out.append(Line2D([], [], ls="", marker="o", ms=10, mfc=np.array(FAILED_RGB) / 255,
+                          mec="black", label="failed robot"))
+    if world.edges.closed:
+        out.append(Line2D([], [], ls="--", lw=1.6, color=np.array(CLOSED_RGB) / 255, label="closed edge"))
+    if world.edges.factors:
+        top = np.array(slow_colour(world.max_factor, world.max_factor)) / 255
+        out.append(Line2D([], [], lw=2.4, color=top,
+                          label=f"slowed edge (up to ×{world.max_factor:g})"))
+    return out
 
 
 # ---------------------------------------------------------------------- writers

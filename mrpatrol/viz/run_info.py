@@ -33,12 +33,18 @@ class RunInfo:
         """One line naming strategy, team size, map and duration, e.g. for figure titles."""
         d = self.trace.duration
         span = f"{d / 3600:g} h" if d >= 3600 else f"{d:g} s"
-        return f"{self.strategy.upper()} · {self.trace.n_agents} robots · {self.map_name} · {span}"
+        return f"{self.strategy.upper()} · {self.team_text()} · {self.map_name} · {span}"
+
+    def team_text(self) -> str:
+        """``"4 robots"``; an open-world run with joins: ``"2 robots (+1 joining)"``."""
+        n_join = sum(1 for e in self.trace.events if e.get("kind") == "join")
+        text = f"{self.trace.n_agents - n_join} robots"
+        return text + (f" (+{n_join} joining)" if n_join else "")
 
     def scenario_lines(self) -> list[str]:
         """Scenario settings worth showing beside a replay (comm model, seed, starts)."""
         sc = self.scenario
-        out = [f"strategy: {self.strategy}", f"robots: {self.trace.n_agents}",
+        out = [f"strategy: {self.strategy}", f"robots: {self.team_text().replace(' robots', '', 1)}",
                f"map: {self.map_name} ({self.trace.n_vertices} vertices)",
                f"duration: {self.trace.duration:g} s"]
         for key, label in (("speed", "speed (m/s)"), ("loss", "message loss"),
@@ -46,6 +52,11 @@ class RunInfo:
                            ("seed", "seed")):
             if sc.get(key) is not None:
                 out.append(f"{label}: {sc[key]}")
+        if self.trace.events:
+            from mrpatrol.viz.world import World
+
+            out.append(World.of(self.trace).summary_line())
+            out.append(f"graph knowledge: {self.trace.graph_knowledge}")
         starts = self.summary.get("starts") or sc.get("resolved_starts")
         if starts:
             out.append("starts: " + ",".join(map(str, starts)))

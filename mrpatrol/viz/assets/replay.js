@@ -27,6 +27,32 @@
   const lut = decode(D.cmap);                                 // 256*3 RGB
   const T0 = D.t_from, T1 = D.t_to, VMAX = D.vmax;
 
+  // ---------------------------------------------------------------- open world
+  // D.world (null for a run without events): robot join/fail times, edge spans, markers
+  const W = D.world;
+  const nEdges = edges.length / 2;
+  const spans = Array.from({ length: nEdges }, () => []);     // per edge: [start, end, state, factor, colour]
+  if (W) for (const e of W.edges) spans[e.edge].push([e.start, e.end === null ? Infinity : e.end,
+                                                     e.state, e.factor, e.colour]);
+  const changed = spans.map((s) => s.length > 0);
+
+  function robotState(a, t) {          // "absent" before it joins, "failed" from its fail time
+    if (!W) return "alive";
+    if (t < W.robots.join[a]) return "absent";
+    const f = W.robots.fail[a];
+    return f !== null && t >= f ? "failed" : "alive";
+  }
+
+  function edgeState(j, t) {           // {state: "open" | "closed" | "slow", factor, colour}
+    let out = { state: "open", factor: 1, colour: D.edge_colour };
+    for (const [s, e, state, factor, col] of spans[j]) {
+      if (t < s || t >= e) continue;
+      if (state === "closed") return { state: "closed", factor: out.factor, colour: col };
+      out = { state: "slow", factor: factor, colour: col };
+    }
+    return out;
+  }
+
   // last index i in [lo, hi) with arr[i] <= x, or lo - 1
   function lastLE(arr, lo, hi, x) {
     let a = lo, b = hi;
@@ -98,6 +124,7 @@
   function layout() {
     const dpr = window.devicePixelRatio || 1;
     const w = mapCanvas.clientWidth;
+    if (view !== null && !(w > M.left + M.right)) return;    // a transient 0-width resize: keep the last layout
     const scale = (w - M.left - M.right) / (bx1 - bx0);
     const h = Math.round(M.top + M.bottom + (by1 - by0) * scale);
     mapCanvas.style.height = h + "px";
@@ -128,6 +155,7 @@
     c.strokeStyle = D.edge_colour; c.lineWidth = 1.4;
     c.beginPath();
     for (let e = 0; e < edges.length; e += 2) {
+      if (changed[e / 2]) continue;                          // drawn per frame (drawMap)
       const a = edges[e], b = edges[e + 1];
       c.moveTo(view.x(xy[2 * a]), view.y(xy[2 * a + 1]));
       c.lineTo(view.x(xy[2 * b]), view.y(xy[2 * b + 1]));
@@ -187,6 +215,16 @@
     c.drawImage(staticLayer, 0, 0);
     c.setTransform(view.dpr, 0, 0, view.dpr, 0, 0);
     const t = state.t;
+    c.save();
+    for (let j = 0; j < nEdges; j++) {
+      if (!changed[j]) continue;
+      const s = edgeState(j, t), a = edges[2 * j], b = edges[2 * j + 1];
+      c.strokeStyle = s.colour; c.lineWidth = s.state === "slow" ? 3 : 1.4;
+      c.setLineDash(s.state === "closed" ? [6, 4] : []);
+      c.beginPath(); c.moveTo(view.x(xy[2 * a]), view.y(xy[2 * a + 1]));
+      c.lineTo(view.x(xy[2 * b]), view.y(xy[2 * b + 1])); c.stroke();
+    }
+    c.restore();
     c.lineWidth = 0.8; c.strokeStyle = "#000";
     for (let v = 0; v < N; v++) {
       c.beginPath(); c.arc(view.x(xy[2 * v]), view.y(xy[2 * v + 1]), view.rv, 0, 2 * Math.PI);
@@ -205,11 +243,15 @@
     const idFont = (a) => "bold " + Math.round((a < 10 ? 1.2 : 0.95) * view.rr) +
       "px system-ui, 'DejaVu Sans', sans-serif";
     c.textAlign = "center"; c.textBaseline = "middle"; c.lineWidth = 1;
-    for (let a = 0; a < K; a++) {
+    const order = Array.from({ length: K }, (_, a) => a)
+      .filter((a) => robotState(a, t) !== "absent")
+      .sort((a, b) => (robotState(b, t) === "failed") - (robotState(a, t) === "failed"));
+    for (const a of order) {                  // failed robots first: live ones stay on top
       c.font = idFont(a);
       const p = robotPosition(a, t), px = view.x(p[0]), py = view.y(p[1]);
       c.beginPath(); c.arc(px, py, view.rr, 0, 2 * Math.PI);
-      c.fillStyle = D.robot_colour; c.fill(); c.strokeStyle = "#000"; c.stroke();
+      c.fillStyle = robotState(a, t) === "failed" ? W.failed_colour : D.robot_colour;
+      c.fill(); c.strokeStyle = "#000"; c.stroke();
       c.fillStyle = "#fff"; c.fillText(String(a), px, py + 0.5);
     }
   }
@@ -257,6 +299,18 @@
         if (lo !== hi) c.lineTo(L + k, sy(lo));
       }
       c.stroke();
+    }
+    if (W) {                                  // the world's changes: dashed lines, labelled
+      c.save(); c.setLineDash([4, 3]); c.strokeStyle = "#444"; c.lineWidth = 1;
+      c.fillStyle = "#333"; c.font = "10px system-ui, 'DejaVu Sans', sans-serif";
+      c.textAlign = "left"; c.textBaseline = "top";
+      W.events.forEach((ev, k) => {
+        if (ev.t < T0 || ev.t > T1) return;
+        const px = sx(ev.t);
+        c.beginPath(); c.moveTo(px, T); c.lineTo(px, h - B); c.stroke();
+        c.fillText(ev.label, px + 3, T + 2 + (k % 3) * 11);
+      });
+      c.restore();
     }
     c.strokeStyle = "#dc2626"; c.lineWidth = 1.5;
     c.beginPath(); c.moveTo(sx(state.t), T); c.lineTo(sx(state.t), h - B); c.stroke();
@@ -335,6 +389,11 @@
     state: state, ready: false, data: D,
     idleness: (v) => idleness(v, state.t),
     robotPositions: () => Array.from({ length: K }, (_, a) => robotPosition(a, state.t)),
+    robotStates: () => Array.from({ length: K }, (_, a) => robotState(a, state.t)),
+    // the edges that ever change, in their state now: {u, v, state, factor, colour}
+    edgeStates: () => changed.flatMap((ch, j) => ch ? [{ u: edges[2 * j], v: edges[2 * j + 1],
+                                                          ...edgeState(j, state.t) }] : []),
+    events: () => (W ? W.events : []),
     vertexClient: (v) => {
       const r = mapCanvas.getBoundingClientRect();
       return [r.left + view.x(xy[2 * v]), r.top + view.y(xy[2 * v + 1])];

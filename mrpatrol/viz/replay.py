@@ -281,6 +281,16 @@ class FrameRenderer:
         ox, oy = self.origin_px
         return np.column_stack([ox + xy[:, 0] * self.px_per_m, oy - xy[:, 1] * self.px_per_m])
 
+    @property
+    def cmap_base(self) -> int:
+        """Palette index of the colour map's lowest level (the next 63 follow it)."""
+        return self.ink.cmap
+
+    @property
+    def robot(self) -> int:
+        """Palette index of a live robot's disc."""
+        return self.ink.robot
+
     # ------------------------------------------------------------------ frames
     def edge_ink(self, closed: bool, factor: float) -> tuple[int, bool]:
         """(palette index, dashed) of a changing edge in its state."""

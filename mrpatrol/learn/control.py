@@ -31,6 +31,7 @@ class ExternalControl(NeuralStrategy):
 
     def on_arrival(self, vertex: int, t: float):
         if self.inbox:
+            self._always_long = False  # a lone robot heard another (one joined): announce
             self.read_inbox()
         self.belief.visit(vertex, t)
         if self._norm_current:
@@ -52,10 +53,13 @@ class ExternalControl(NeuralStrategy):
         """Action "vertex ``target``": one edge along the shortest path towards it.
 
         Returns the engine goal (that neighbour, or the current vertex to wait a
-        moment) and the intent broadcast SUNS would send.
+        moment — also when ``target`` cannot be reached in the robot's map of an
+        open-world run) and the intent broadcast SUNS would send.
         """
         c = self.vertex
         nxt = c if target == c else self.graph.paths.next_hop(c, target)
-        if self.n_agents == 1:
+        if nxt < 0:  # unreachable in this robot's map (an edge closed): wait a moment
+            nxt = c
+        if self._always_long:  # a team of one (no robot heard yet): nobody to tell
             return nxt, []
         return nxt, [Message(self.agent_id, INTENT, (c, nxt))]

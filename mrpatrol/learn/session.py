@@ -10,6 +10,12 @@ vertex reached"), divided by ``idleness_scale`` so that rewards are O(1) on any 
 (``reward="absolute"``), or divided by the largest idleness of any vertex at that moment
 (``reward="relative"``: the vertex's normalised idleness, the very input feature the
 network sees, in [0, 1]).
+
+Open-world sessions (``events=``, docs/open-world.md): the engine applies the events as in
+any run — a failed robot stops deciding and earning, a joining robot (the next free id)
+waits for its first decision at its join time, map changes reach the robots' graphs by
+``graph_knowledge``. ``n_possible`` counts every robot that may ever exist (PettingZoo's
+``possible_agents``); attrition is expanded from each episode's seed.
 """
 
 from __future__ import annotations
@@ -23,7 +29,21 @@ from mrpatrol.errors import ConfigError
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.learn.control import ExternalControl
 from mrpatrol.sim.engine import Engine, random_starts
+from mrpatrol.sim.events import parse_event_arg, parse_events, prepare_events
 from mrpatrol.sim.scenario import ENGINE_FIELDS, Scenario
+
+#: event kinds that change the map (the rest change the team)
+MAP_KINDS = ("close", "open", "slow")
+
+
+def session_events(events: Any) -> tuple[Any, ...]:
+    """Event dicts, models or CLI short forms (``"60:fail:0"``) → validated models."""
+    if events is None:
+        return ()
+    if isinstance(events, str | dict):
+        raise ConfigError("events must be a list of events (dicts or short forms like '60:fail:0')")
+    items = [parse_event_arg(e, f"events[{i}]") if isinstance(e, str) else e for i, e in enumerate(events)]
+    return parse_events(items)
 
 
 def default_idleness_scale(graph: PatrolGraph, n_agents: int, speed: float = 1.0) -> float:
@@ -42,9 +62,12 @@ class PatrolSession:
 
     def __init__(self, graph: PatrolGraph, n_agents: int = 1, *, duration: float | None = None,
                  starts: Sequence[int] | None = None, idleness_scale: float | None = None,
-                 distance_norm: str = "start", reward: str = "absolute", **scenario: Any) -> None:
+                 distance_norm: str = "start", reward: str = "absolute", events: Any = (),
+                 **scenario: Any) -> None:
         """``scenario``: any Scenario field the Engine takes (``speed``, ``loss``,
-        ``comm_range``, ``delay``, ``speed_noise``, ...), validated as in a Scenario."""
+        ``comm_range``, ``delay``, ``speed_noise``, ``graph_knowledge``, ...), validated as
+        in a Scenario. ``events``: timed world events (a list of dicts or short forms),
+        validated against the graph, team and duration here (one line naming ``events[i]``)."""
         if isinstance(n_agents, bool) or not isinstance(n_agents, int) or n_agents < 1:
             raise ConfigError(f"n_agents must be a whole number ≥ 1, got {n_agents!r}")
         if starts is not None and len(starts) != n_agents:
@@ -66,6 +89,15 @@ class PatrolSession:
         if not self.duration > 0:
             raise ConfigError(f"duration must be positive, got {self.duration}")
         self.fixed_starts = None if starts is None else [int(v) for v in starts]
+        self.events = session_events(events)
+        # validate now (seed 0), so a bad event fails at construction, not at reset
+        concrete = prepare_events(self.events, graph, n_agents, self.duration, 0)
+        #: every robot that may ever exist: the team and one per join
+        self.n_possible = n_agents + sum(1 for e in concrete if e.kind == "join")
+        #: the largest slow-down factor any event sets (1 without slow-downs)
+        self.max_factor = max([float(e.factor) for e in self.events if e.kind == "slow"] + [1.0])
+        self.min_factor = min([float(e.factor) for e in self.events if e.kind == "slow"] + [1.0])
+        self.map_changes = any(e.kind in MAP_KINDS for e in self.events)
         self.idleness_scale = float(idleness_scale if idleness_scale is not None
                                     else default_idleness_scale(graph, n_agents, speed))
         if reward not in ("absolute", "relative"):
@@ -81,8 +113,11 @@ class PatrolSession:
     def reset(self, seed: int) -> list[int]:
         """A fresh run (seeded starts unless fixed); returns the robots waiting at t = 0."""
         starts = self.fixed_starts or random_starts(self.graph, self.n_agents, seed)
+        concrete = (prepare_events(self.events, self.graph, self.n_agents, self.duration, seed)
+                    if self.events else ())
         self.engine = Engine(self.graph, ExternalControl, self.params, self.n_agents, starts,
-                             duration=self.duration, seed=seed, **self.engine_options)
+                             duration=self.duration, seed=seed, events=concrete,
+                             **self.engine_options)
         self.last_visit[:] = 0.0
         self._seen = 0
         self.waiting = [a for a, _, _ in self.engine.advance()]
@@ -110,7 +145,7 @@ class PatrolSession:
 
     def _collect(self) -> np.ndarray:
         """Rewards for the visits logged since the last call (true idleness / scale)."""
-        rew = np.zeros(self.n_agents)
+        rew = np.zeros(self.n_possible)
         visits = self._engine().visits
         last = self.last_visit
         inv = 1.0 / self.idleness_scale
@@ -140,6 +175,16 @@ class PatrolSession:
         """The current decision instant (the duration once the run is over)."""
         eng = self._engine()
         return eng.pending[0][2] if eng.pending else eng.duration
+
+    def alive(self, agent: int) -> bool:
+        """Has robot ``agent`` joined, and not failed, by the current decision instant?"""
+        eng = self._engine()
+        return agent < len(eng.alive) and eng.alive[agent]
+
+    @property
+    def joined(self) -> int:
+        """How many robots exist so far (the team and those that joined)."""
+        return len(self._engine().strategies)
 
     @property
     def controllers(self) -> list[ExternalControl]:

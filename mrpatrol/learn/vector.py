@@ -5,6 +5,10 @@ The SUN scores all states of a graph in one batched forward pass, so training st
 and hands out stacked numpy arrays. Episodes end after ``episode_steps`` decisions (a
 truncation, so the next state is a real decision state to bootstrap from) and restart
 at once with new seeded start vertices.
+
+``events`` (map events only: close, open, slow; docs/open-world.md) are applied in every
+episode, at their times from the episode's start; a team event (fail, join, attrition)
+would leave a batch slot without its robot, so it is refused.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import numpy as np
 
 from mrpatrol.errors import ConfigError
 from mrpatrol.graph.core import PatrolGraph
-from mrpatrol.learn.session import PatrolSession
+from mrpatrol.learn.session import MAP_KINDS, PatrolSession, session_events
 
 #: simulated seconds an episode may last at most; episodes end by decision count
 _OPEN_ENDED = 1e12
@@ -24,16 +28,23 @@ class BatchedPatrol:
 
     def __init__(self, graph: PatrolGraph, n_envs: int, episode_steps: int, seed: int, *,
                  idleness_scale: float | None = None, distance_norm: str = "start",
-                 reward: str = "absolute", speed: float = 1.0) -> None:
+                 reward: str = "absolute", speed: float = 1.0, events: object = (),
+                 graph_knowledge: str = "global") -> None:
         if n_envs < 1 or episode_steps < 1:
             raise ConfigError("n_envs and episode_steps must be at least 1")
+        evs = session_events(events)
+        for i, e in enumerate(evs):
+            if e.kind not in MAP_KINDS:
+                raise ConfigError(f"events[{i}]: BatchedPatrol takes map events only "
+                                  f"({', '.join(MAP_KINDS)}), not {e.kind!r}")
         self.graph = graph
         self.speed = float(speed)
         self.n_envs = n_envs
         self.episode_steps = episode_steps
         self.sessions = [PatrolSession(graph, 1, duration=_OPEN_ENDED, speed=speed,
                                        idleness_scale=idleness_scale, reward=reward,
-                                       distance_norm=distance_norm) for _ in range(n_envs)]
+                                       distance_norm=distance_norm, events=evs,
+                                       graph_knowledge=graph_knowledge) for _ in range(n_envs)]
         self._rng = np.random.default_rng(seed)
         self.steps = np.zeros(n_envs, dtype=np.int64)
         #: each episode's current vertex (where its robot decides next)

@@ -16,6 +16,12 @@ Each (held-out run, D) gives one row: strategy, map, n_agents, run, D, W, advers
 plus a 95 % moving-block bootstrap interval for that run's p(s) (``p_s_lo``, ``p_s_hi``;
 blocks of W seconds of windows, §5.4), q, attack_rate, cond_success, window counts and
 the scenario fields.
+
+Open-world runs (docs/open-world.md) are attacked like any other: the features read the
+world as it is at each second (:mod:`mrpatrol.adversary.features`); runs with different
+``events`` or ``graph_knowledge`` are different scenarios (never pooled for training);
+``n_agents`` is the scenario's initial team and ``n_events`` says how many concrete events
+the run had.
 """
 
 from __future__ import annotations
@@ -49,7 +55,7 @@ DEFAULT_WINDOW = 600
 ADVERSARIES = ("ia", "random", "opportunist", "farthest", "oracle", "waiting", "static", "tcml")
 #: result columns that define a scenario group (all present ones are used)
 GROUP_COLUMNS = ("map_name", "strategy", "params", *(c for c in SETTING_COLUMNS if c != "map"),
-                 "starts_mode")
+                 "starts_mode", "events", "graph_knowledge")
 FEATURE_OPTIONS = ("d_min", "distance_unit", "velocity", "location")
 TABLE_COLUMNS = ("strategy", "map", "n_agents", "run", "D", "W", "adversary", "p_s")
 
@@ -99,6 +105,7 @@ def run_record(path: Path) -> RunRecord:
     map_name = summary.get("map_name") or Path(str(sc.get("map", "?"))).stem
     info = {k: sc.get(k) for k in ("loss", "duration", "speed", "seed")}
     info["params"] = json.dumps(sc.get("params", {}), sort_keys=True)
+    info["n_events"] = int(summary.get("n_events") or 0)
     info["scenario_id"] = summary.get("scenario_id")
     return RunRecord(trace_dir, str(sc.get("strategy", "?")), str(map_name),
                      int(sc.get("n_agents", 0)), int(summary.get("run", 0)),
@@ -137,8 +144,8 @@ def sweep_runs(path: Path) -> list[RunRecord]:
             missing += 1
             continue
         key = json.dumps({c: _plain(row[c]) for c in group_cols}, sort_keys=True, default=str)
-        info = {c: _plain(row[c]) for c in ("scenario_id", "seed", "loss", "duration", "speed", "params")
-                if c in row}
+        info = {c: _plain(row[c]) for c in ("scenario_id", "seed", "loss", "duration", "speed", "params",
+                                            "n_events") if c in row}
         out.append(RunRecord(tdir, str(row["strategy"]), str(row.get("map_name", row.get("map"))),
                              int(row["n_agents"]), int(row.get("run", 0)), group=key, info=info))
     if not out:

@@ -13,6 +13,21 @@ For every sample t = 0, 1, …, T and vertex v (arrays of shape (T+1, N)):
 * ``nearest`` — ``min_a d_a,v`` in metres (used by the farthest-agent baseline).
 
 The work is O(T·K·N), done in blocks of samples so memory stays bounded.
+
+Open-world runs (docs/open-world.md) — the adversary sees the same features, of the world
+as it is at each sample:
+
+* idleness and vulnerability come from the visits, so a robot that failed simply stops
+  visiting and a vertex cut off by a closure keeps accumulating idleness;
+* DM, VM and ``nearest`` count only the robots present at the sample (joined, not failed:
+  :class:`~mrpatrol.adversary.location.AgentLocations`), and measure distances on the map as
+  it is then — closed edges removed, slowed edges lengthened by their factor (the
+  travel-time metres robots plan by, :class:`~mrpatrol.sim.world.WorldMap`). A vertex no
+  present robot can reach gets DM = VM = 0 and ``nearest`` = +inf; a closing speed across a
+  map change is the difference of the distances on the two maps (0 where either is
+  infinite).
+* ``velocity="projection"`` projects on the map's own shortest-path directions (it ignores
+  map changes).
 """
 
 from __future__ import annotations
@@ -25,6 +40,7 @@ import numpy as np
 
 from mrpatrol.adversary.location import AgentLocations, locate_agents
 from mrpatrol.errors import ConfigError, MrpatrolError
+from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.metrics import idleness_matrix
 from mrpatrol.sim.trace import Trace
 
@@ -185,11 +201,52 @@ def detect_stalls(trace: Trace, stall_s: float = 300.0) -> list[tuple[float, flo
 
 
 # --------------------------------------------------------------------------- internals
+def map_views(trace: Trace) -> tuple[np.ndarray, list[PatrolGraph]]:
+    """The map over the run: ``(times, views)`` with ``views[k]`` the map from ``times[k − 1]``
+    on (``views[0]`` from the start); one view per instant of a close, open or slow event."""
+    from mrpatrol.sim.world import WorldMap
+
+    world = WorldMap(trace.graph)
+    times: list[float] = []
+    views = [trace.graph]
+    for ev in trace.events:  # concrete events, in application order
+        if ev["kind"] not in ("close", "open", "slow"):
+            continue
+        edge = (min(ev["edge"]), max(ev["edge"]))
+        world.apply(ev["kind"], edge, float(ev.get("factor", 1.0)))
+        if times and times[-1] == float(ev["at"]):
+            views[-1] = world.view()
+        else:
+            times.append(float(ev["at"]))
+            views.append(world.view())
+    return np.asarray(times), views
+
+
+def _distances(loc: AgentLocations, view: PatrolGraph, rows: np.ndarray,
+               base: PatrolGraph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Path distances (len(rows), K, N) from each agent to every vertex on ``view``, and the
+    two via-endpoint terms (for the projection velocity)."""
+    dist = view.paths.matrix
+    u, w = loc.u[rows], loc.w[rows]
+    x, ln = loc.x[rows], loc.length[rows]
+    if view is not base:  # slowed edges: the agent's own edge is longer too
+        ln_view = np.asarray(view.csr[u.ravel(), w.ravel()]).reshape(u.shape)
+        scale = np.where((ln > 0) & (ln_view > 0), ln_view / np.where(ln > 0, ln, 1.0), 1.0)
+        x, ln = x * scale, ln * scale
+    via_u = x[..., None] + dist[u]
+    via_w = (ln - x)[..., None] + dist[w]
+    d = np.minimum(via_u, via_w)
+    if loc.present is not None:
+        d[~loc.present[rows]] = np.inf
+    return d, via_u, via_w
+
+
 def _distance_velocity(trace: Trace, loc: AgentLocations, d_min: float, velocity: str,
                        block: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     graph = trace.graph
-    dist = graph.paths.matrix
     n_t, n = trace.n_samples, graph.n_vertices
+    times, views = map_views(trace) if trace.events else (np.zeros(0), [graph])
+    state = np.searchsorted(times, np.arange(n_t, dtype=float), side="right")
     dm = np.empty((n_t, n))
     vm = np.empty((n_t, n))
     nearest = np.empty((n_t, n))
@@ -197,11 +254,16 @@ def _distance_velocity(trace: Trace, loc: AgentLocations, d_min: float, velocity
     prev: np.ndarray | None = None
     for r0 in range(0, n_t, block):
         r1 = min(n_t, r0 + block)
-        u, w = loc.u[r0:r1], loc.w[r0:r1]
-        x, ln = loc.x[r0:r1, :, None], loc.length[r0:r1, :, None]
-        via_u = x + dist[u]
-        via_w = (ln - x) + dist[w]
-        d = np.minimum(via_u, via_w)  # (rows, K, N)
+        k0, k1 = state[r0], state[r1 - 1]
+        if k0 == k1:  # the common case: one map over the whole block
+            d, via_u, via_w = _distances(loc, views[k0], np.arange(r0, r1), graph)
+        else:
+            d = np.empty((r1 - r0, trace.n_agents, n))
+            via_u, via_w = np.empty_like(d), np.empty_like(d)
+            for k in range(k0, k1 + 1):
+                rows = np.flatnonzero(state[r0:r1] == k)
+                if len(rows):
+                    d[rows], via_u[rows], via_w[rows] = _distances(loc, views[k], r0 + rows, graph)
         inv = 1.0 / np.maximum(d, d_min)
         if proj is not None:
             closing = proj.closing(r0, r1, via_w < via_u)
@@ -209,8 +271,11 @@ def _distance_velocity(trace: Trace, loc: AgentLocations, d_min: float, velocity
             back = np.empty_like(d)
             back[1:] = d[:-1]
             back[0] = d[0] if prev is None else prev
-            closing = back - d  # Δ = 1 s
+            with np.errstate(invalid="ignore"):
+                closing = back - d  # Δ = 1 s
             prev = d[-1].copy()
+        if trace.events:  # absent robots and unreachable vertices: no closing speed
+            closing = np.where(np.isfinite(closing) & np.isfinite(d), closing, 0.0)
         dm[r0:r1] = inv.sum(axis=1)
         vm[r0:r1] = (closing * inv).sum(axis=1)
         nearest[r0:r1] = d.min(axis=1)

@@ -10,6 +10,10 @@ Two sources, same answer on mrpatrol traces:
 * the Trace's legs (exact: every edge traversal with its start and end time);
 * the sampled positions alone, snapped to the nearest edge segment — for traces from
   other simulators (a ROS run, a MAGESim log) that only log positions.
+
+Open-world runs (docs/open-world.md): ``present`` says which robots are part of the patrol
+at each sample — joined and not failed (``join ≤ t < fail``, the Trace's team timeline).
+A robot before its join or after its fail is no patroller: the features leave it out.
 """
 
 from __future__ import annotations
@@ -32,6 +36,8 @@ class AgentLocations:
     w: np.ndarray
     x: np.ndarray
     length: np.ndarray
+    #: (T+1, n_agents) bool: the robot has joined and not failed (all True without events)
+    present: np.ndarray | None = None
 
     @property
     def at_vertex(self) -> np.ndarray:
@@ -44,10 +50,17 @@ def locate_agents(trace: Trace, source: str = "auto") -> AgentLocations:
     if source == "auto":
         source = "legs" if len(trace.leg_start) else "positions"
     if source == "legs":
-        return _from_legs(trace)
-    if source == "positions":
-        return _from_positions(trace.graph, trace.positions)
-    raise ValueError(f"unknown location source {source!r}")
+        loc = _from_legs(trace)
+    elif source == "positions":
+        loc = _from_positions(trace.graph, trace.positions)
+    else:
+        raise ValueError(f"unknown location source {source!r}")
+    if not trace.events:
+        return loc
+    team = trace.team_timeline()
+    ts = np.arange(trace.n_samples, dtype=float)[:, None]
+    present = (team.join_time[None, :] <= ts) & (ts < team.fail_time[None, :])
+    return AgentLocations(loc.u, loc.w, loc.x, loc.length, present)
 
 
 def _normalise(u: np.ndarray, w: np.ndarray, x: np.ndarray, ln: np.ndarray) -> AgentLocations:

@@ -124,14 +124,16 @@ def attack(
 
 
 def _print_summary(table, adversary: str, window: float) -> None:
-    piv = (table.groupby(["strategy", "map", "n_agents", "D"])["p_s"].mean()
-           .unstack("D").sort_index())
+    # open-world runs: runs with and without events are not averaged together
+    events = "n_events" in table and bool((table["n_events"].fillna(0) > 0).any())
+    keys = ["strategy", "map", "n_agents", *(["n_events"] if events else [])]
+    piv = table.groupby([*keys, "D"])["p_s"].mean().unstack("D").sort_index()
     t = Table(title=f"p(s) against the {adversary} adversary (W = {window:g} s, mean over runs)",
               header_style="bold")
-    for col in ("strategy", "map", "agents"):
+    for col in ("strategy", "map", "agents", *(["events"] if events else [])):
         t.add_column(col)
     for d in piv.columns:
         t.add_column(f"D={d:g}", justify="right")
-    for (strategy, map_name, k), row in piv.iterrows():
-        t.add_row(str(strategy), str(map_name), str(k), *(f"{v:.3f}" for v in row.to_numpy()))
+    for key, row in piv.iterrows():
+        t.add_row(*(str(k) for k in key), *(f"{v:.3f}" for v in row.to_numpy()))
     console.print(t)

@@ -70,7 +70,7 @@ class ReplayPlan:
     fps: float
     vmax: float
     robots: np.ndarray | None = None  # (F, n_agents) ABSENT / ALIVE / FAILED
-    closed: np.ndarray | None = None  # (F, E) over the rows of graph.edges
+    closed: np.ndarray | None = None  # (F, E) over the rows of graph.edges; None: none changes
     factor: np.ndarray | None = None  # (F, E)
 
     @classmethod
@@ -78,7 +78,9 @@ class ReplayPlan:
         times = frame_times(t_from, t_to, speedup, fps)
         idle = idleness_at(run.trace, times)
         world = World.of(run.trace)
-        closed, factor = world.edge_states(run.trace.graph.edges, times)
+        closed = factor = None
+        if world.changed.any():  # (F, E) only when some edge ever changes
+            closed, factor = world.edge_states(run.trace.graph.edges, times)
         return cls(times=times, positions=run.trace.positions_at(times), idleness=idle,
                    speedup=speedup, fps=fps, vmax=colour_scale_max(idle),
                    robots=world.robot_states(times), closed=closed, factor=factor)

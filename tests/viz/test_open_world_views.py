@@ -154,7 +154,7 @@ def test_static_run_has_no_world(short_run: Path) -> None:
     run = load_run(short_run)
     assert page_data(run, None, 0.0, 300.0, 60.0)["world"] is None
     plan = ReplayPlan.build(run, 0.0, 60.0, speedup=10, fps=1)
-    assert (plan.robots == ALIVE).all() and not plan.closed.any() and (plan.factor == 1).all()
+    assert (plan.robots == ALIVE).all() and plan.closed is None and plan.factor is None
     fig = idleness_figure(run)
     assert not [a for a in fig.axes[-1].get_children() if a.get_gid() == "event"]
 

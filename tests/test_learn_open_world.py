@@ -141,3 +141,16 @@ def test_batched_training_env_takes_map_events_only() -> None:
         assert np.isfinite(rew).all() and (dt >= 0).all()
     with pytest.raises(ConfigError, match=r"events\[0\]: BatchedPatrol takes map events only"):
         BatchedPatrol(g, n_envs=1, episode_steps=5, seed=0, events=["5:fail:0"])
+
+
+def test_fail_at_zero_never_acts_and_episodes_replay_from_their_seed() -> None:
+    env = PatrolParallelEnv("grid:4x4:3", n_agents=3, duration=200,
+                            events=["0:fail:2", {"kind": "attrition", "fraction": 0.5, "between": [50, 90]}])
+    obs, _ = env.reset(seed=7)
+    assert env.agents == ["robot_0", "robot_1"] and set(obs) == {"robot_0", "robot_1"}
+    first = [(t, agents, sorted(k for k, v in term.items() if v)) for t, agents, term, _, _ in
+             run_episode(env, seed=7)]
+    again = [(t, agents, sorted(k for k, v in term.items() if v)) for t, agents, term, _, _ in
+             run_episode(env, seed=7)]
+    assert first == again, "the same seed must give the same episode"
+    assert sum(len(k) for _, _, k in first) == 1, "attrition of half of two robots fails one"

@@ -9,9 +9,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from mrpatrol.cli import app
+from mrpatrol.sim.events import EdgeTimeline
 from mrpatrol.viz.floorplan import find_floorplan
 from mrpatrol.viz.html import page_data
 from mrpatrol.viz.idleness_plots import idleness_figure
@@ -206,3 +209,45 @@ def test_page_in_chromium_shows_the_world_over_time(world_run: Path, tmp_path: P
         rgb = np.asarray(im.convert("RGB"), dtype=np.int16)
     grey = (np.abs(rgb - 140) <= 2).all(axis=2)  # FAILED_RGB; the faded walls are 153
     assert grey.sum() > 30, "the failed robot's grey disc is not on the page"
+
+
+@settings(max_examples=60, deadline=None)
+@given(fails=st.dictionaries(st.integers(0, 2), st.integers(0, 99), max_size=3),
+       joins=st.lists(st.tuples(st.integers(0, 99), st.integers(0, 5)), max_size=3),
+       closes=st.dictionaries(st.integers(0, 5), st.tuples(st.integers(0, 99), st.integers(1, 60)),
+                              max_size=3),
+       slows=st.lists(st.tuples(st.integers(0, 99), st.integers(0, 5), st.sampled_from([0.5, 1.0, 2.0, 3.0])),
+                      max_size=3),
+       times=st.lists(st.floats(0, 100), min_size=1, max_size=8))
+def test_world_agrees_with_the_timelines(fails, joins, closes, slows, times) -> None:
+    """Robot and edge states at any instant are the team's alive intervals and the edge
+    timeline's, over the map's edge rows; one marker per change instant."""
+    from mrpatrol import Trace, generators
+    from mrpatrol.errors import ConfigError
+    from mrpatrol.sim.events import change_times, event_to_dict, prepare_events
+
+    g = generators.cycle(6, 2.0)
+    edge = [(min(int(a), int(b)), max(int(a), int(b))) for a, b in g.edges]
+    events = [{"kind": "fail", "at": t, "robot": r} for r, t in fails.items()]
+    events += [{"kind": "join", "at": t, "vertex": v} for t, v in joins]
+    for j, (t, span) in closes.items():
+        events += [{"kind": "close", "at": t, "edge": list(edge[j])},
+                   {"kind": "open", "at": min(t + span, 100), "edge": list(edge[j])}]
+    events += [{"kind": "slow", "at": t, "edge": list(edge[j]), "factor": f} for t, j, f in slows]
+    try:
+        concrete = prepare_events(events, g, 3, 100.0, 0)
+    except ConfigError:
+        assume(False)
+    tr = Trace.from_visits(g, [(0.0, 0, 0)], duration=100.0, n_agents=3 + len(joins))
+    tr.events = [event_to_dict(e) for e in concrete]
+    world = World.of(tr)
+    team, edges = tr.team_timeline(), EdgeTimeline.from_events(concrete)
+    ts = np.sort(np.asarray(times))
+    states = world.robot_states(ts)
+    closed, factor = world.edge_states(g.edges, ts)
+    for i, t in enumerate(ts):
+        assert ((states[i] == ALIVE) == team.alive(t)).all(), t
+        assert ((states[i] == FAILED) == (team.fail_time <= t)).all(), t
+        for j, e in enumerate(edge):
+            assert closed[i, j] == edges.is_closed(e, t) and factor[i, j] == edges.factor_at(e, t)
+    assert [t for t, _ in world.markers()] == change_times(concrete).tolist()

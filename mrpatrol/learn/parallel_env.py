@@ -80,6 +80,17 @@ class PatrolParallelEnv(ParallelEnv):
             self._obs[self.possible_agents[a]] = {
                 "features": s.observation(a), "intents": c.intents(), "vertex": c.vertex}
 
+    def _observe_unseen(self, names: list[str]) -> None:
+        """A robot with no decision yet (a joiner held on a vertex with no open edge in its
+        map): an observation of nothing known — zero features and intents, its vertex."""
+        n = self.graph.n_vertices
+        for name in names:
+            if name not in self._obs:
+                a = self._index[name]
+                self._obs[name] = {"features": np.zeros((n, 2), np.float32),
+                                   "intents": np.zeros(n, np.float32),
+                                   "vertex": int(self.session.engine.goal[a])}
+
     def _infos(self, names: list[str], waiting: list[int]) -> dict[str, dict[str, Any]]:
         t = self.session.time
         return {name: {"waiting": self._index[name] in waiting, "time": t} for name in names}
@@ -99,6 +110,7 @@ class PatrolParallelEnv(ParallelEnv):
         self.agents = self._alive_names()  # a robot failing at t = 0 never acts
         self._obs = {}
         self._observe(waiting)
+        self._observe_unseen(self.agents)
         return self._copy_obs(self.agents), self._infos(self.agents, waiting)
 
     def step(self, actions: dict[str, Any]):
@@ -111,6 +123,7 @@ class PatrolParallelEnv(ParallelEnv):
         alive = self._alive_names()
         # this step reports on the robots alive before it and those that joined during it
         names = self.agents + [n for n in alive if n not in self.agents]
+        self._observe_unseen(names)
         obs = self._copy_obs(names)
         rewards = {name: float(rew[self._index[name]]) for name in names}
         gone = set(names) - set(alive)

@@ -38,6 +38,7 @@ from mrpatrol.sim.scenario import (
 )
 from mrpatrol.strategies.registry import get_strategy
 
+from . import store
 from .runner import describe_error
 from .spec import StrategySpec, SweepSpec, sweep_key
 
@@ -234,7 +235,13 @@ def scenario_values(sc: Scenario) -> dict[str, Any]:
         v = getattr(sc, name) if dumped is None else dumped[name]
         out[name] = v if v is None or isinstance(v, str | int | float | bool) else json.dumps(
             v, sort_keys=True, default=str)
+        if name in _TEXT_COLUMNS and not (v is None or isinstance(v, str)):
+            out[name] = json.dumps(v, sort_keys=True, default=str)  # e.g. speed 1.0 or [1, 0.5]
     return out
+
+
+#: Scenario fields of several types stored as text (JSON) columns
+_TEXT_COLUMNS = frozenset(n for n, t in store.scenario_columns() if t == store.pa.string())
 
 
 def _starts_for(spec: SweepSpec, m: _Map, n: int, k: int, poses: dict[str, Path],

@@ -24,7 +24,7 @@ from mrpatrol.sim.api import run_scenario
 from mrpatrol.sim.scenario import Scenario
 from mrpatrol.sim.trace import Trace
 
-from .store import METRICS
+from .store import METRICS, OPTIONAL_METRICS
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,8 @@ def describe_error(exc: BaseException) -> str:
 def failed_row(task: RunTask, error: str, wall: float = math.nan) -> dict[str, Any]:
     from mrpatrol import __version__
 
-    return {**task.fields, **dict.fromkeys(METRICS), "resolved_starts": None,
+    return {**task.fields, **dict.fromkeys(METRICS), **dict.fromkeys(OPTIONAL_METRICS),
+            "resolved_starts": None,
             "wall_seconds": wall, "version": __version__, "error": error}
 
 
@@ -89,6 +90,7 @@ def run_task(task: RunTask) -> RunOutcome:
         return RunOutcome(failed_row(task, describe_error(exc), time.perf_counter() - t0),
                           input_error=isinstance(exc, MrpatrolError))
     row = {**task.fields, **{k: stats[k] for k in METRICS},
+           **{k: stats.get(k) for k in OPTIONAL_METRICS},
            "resolved_starts": json.dumps(result.trace.scenario.get("resolved_starts")),
            "wall_seconds": time.perf_counter() - t0, "version": __version__, "error": None}
     return RunOutcome(row, result.trace if task.keep_trace else None)

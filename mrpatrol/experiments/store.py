@@ -34,6 +34,10 @@ TRACES = "traces"
 
 METRICS = ("mean_idleness", "mean_max_idleness", "worst_idleness", "interval_mean_idleness",
            "n_visits", "first_cover_time", "messages_sent", "messages_delivered")
+#: metrics only some runs have (null otherwise): priorities and deadlines (#13)
+OPTIONAL_METRICS = ("weighted_mean_idleness", "weighted_mean_max_idleness", "worst_weighted_idleness",
+                    "compliance_mean", "compliance_weighted", "compliance_worst",
+                    "compliance_worst_vertex")
 
 #: the sweep's own labels of a run, before the Scenario's fields
 LABEL_COLUMNS = [
@@ -71,7 +75,8 @@ def scenario_columns(model: Any = None) -> list[tuple[str, pa.DataType]]:
 
 
 ROW_SCHEMA = pa.schema([*LABEL_COLUMNS, *scenario_columns(),
-                        *((m, METRIC_TYPES.get(m, pa.float64())) for m in METRICS), *TAIL_COLUMNS])
+                        *((m, METRIC_TYPES.get(m, pa.float64())) for m in METRICS),
+                        *((m, pa.float64()) for m in OPTIONAL_METRICS), *TAIL_COLUMNS])
 
 
 def results_dir(directory: str | Path) -> Path:

@@ -180,14 +180,18 @@ def load_priority_file(path: str | Path) -> PrioritySpec:
     ConfigError
         Missing, unreadable or malformed file, or an invalid spec (one line naming the file).
     """
+    return parse_priorities(_read_file(path, "priorities", "{vertex: weight}"), source=str(path))
+
+
+def _read_file(path: str | Path, what: str, shape: str) -> Any:
+    """The parsed content of a YAML (or, by suffix, JSON) file; one-line errors."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"{p}: priorities file not found (give a YAML/JSON file "
-                          "{vertex: weight})")
+        raise ConfigError(f"{p}: {what} file not found (give a YAML/JSON file {shape})")
     try:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read the priorities file ({type(exc).__name__})") from None
+        raise ConfigError(f"{p}: cannot read the {what} file ({type(exc).__name__})") from None
     if p.suffix.lower() == ".json":
         try:
             data = json.loads(text)
@@ -203,7 +207,57 @@ def load_priority_file(path: str | Path) -> PrioritySpec:
             mark = getattr(exc, "problem_mark", None)
             where = f" at line {mark.line + 1}" if mark is not None else ""
             raise ConfigError(f"{p}: invalid YAML{where}") from None
-    return parse_priorities(data, source=str(p))
+    return data
+
+
+def deadline_spec(value: Any) -> PrioritySpec:
+    """Deadlines given on their own (``--deadlines``): a file or a mapping ``{vertex: seconds}``
+    (or a full spec, of which only ``deadlines`` is used), validated like priorities.
+
+    Examples
+    --------
+    >>> deadline_spec({3: 60}).deadlines
+    {3: 60.0}
+    """
+    source = "deadlines"
+    if isinstance(value, str | Path):
+        source = str(value)
+        value = _read_file(value, "deadlines", "{vertex: seconds}")
+    if isinstance(value, Mapping) and value and not all(
+            isinstance(k, str) and k in ("priorities", "deadlines", "select") for k in value):
+        value = {"deadlines": dict(value)}
+    spec = parse_priorities(value, source=source)
+    return PrioritySpec(deadlines=spec.deadlines)
+
+
+def resolve_run(graph: PatrolGraph, priorities: Any = None, deadlines: Any = None, seed: int = 0, *,
+                map_path: str | Path | None = None) -> Priorities:
+    """A run's weights and deadlines: :func:`resolve` of ``priorities``, then ``deadlines``
+    on top (a number sets every vertex; a file or mapping overrides vertex by vertex).
+
+    Raises
+    ------
+    ConfigError
+        As :func:`resolve`; a deadline for a vertex that is not on the map.
+    """
+    base = resolve(graph, priorities, seed, map_path=map_path)
+    if deadlines is None:
+        return base
+    n = graph.n_vertices
+    d = np.array(base.deadlines)
+    if isinstance(deadlines, int | float) and not isinstance(deadlines, bool):
+        if not (math.isfinite(deadlines) and deadlines > 0):
+            raise ConfigError(f"deadlines: {deadlines!r} must be a positive finite number of seconds")
+        d[:] = float(deadlines)
+    else:
+        src = str(deadlines) if isinstance(deadlines, str | Path) else "deadlines"
+        for v, sec in deadline_spec(deadlines).deadlines.items():
+            if not 0 <= v < n:
+                raise ConfigError(f"{src}: deadline for vertex {v}, which is not on the map "
+                                  f"(vertices are 0..{n - 1})")
+            d[v] = sec
+    d.setflags(write=False)
+    return Priorities(weights=base.weights, deadlines=d)
 
 
 def discover_priority_file(map_path: str | Path) -> Path | None:

@@ -349,6 +349,8 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) ->
         (docs/open-world.md) adds ``n_events`` and the per-change resilience metrics
         (:func:`mrpatrol.metrics.resilience.change_metrics` with its defaults), flattened
         as ``change{k}_{key}`` (:func:`~mrpatrol.metrics.resilience.flatten_change_metrics`).
+        A run with priorities or deadlines (docs/priorities.md) adds the weighted metrics and
+        deadline compliance (:func:`mrpatrol.metrics.weighted.priority_summary`).
 
     Examples
     --------
@@ -369,8 +371,11 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) ->
     else:
         idle = sampled_stats(trace, warmup)
     iv = interval_stats(trace)
+    from mrpatrol.metrics.weighted import priority_summary  # weighted builds on this module
+
     return {
         **idle,
+        **priority_summary(trace, mat, warmup),
         **_change_summary(trace, mat),
         "interval_mean_idleness": iv["interval_mean"],
         "n_visits": trace.n_visits,

@@ -258,3 +258,39 @@ def weighted_summary(trace: Trace, weights: Any, deadlines: Any | None = None,
             compliance_streamed(trace, d, warmup)
         out["compliance_sampled_mean"] = compliance_summary(sampled, d)["compliance_mean"]
     return out
+
+
+# ------------------------------------------------------------------ runs and traces
+def priorities_record(prio: Any) -> dict[str, Any]:
+    """What a Trace's ``scenario`` records of a run's priorities (JSON-able): the weights
+    ``resolved_priorities`` and the deadlines ``resolved_deadlines`` (None: no deadline)."""
+    d = [None if not math.isfinite(x) else float(x) for x in np.asarray(prio.deadlines).tolist()]
+    return {"resolved_priorities": np.asarray(prio.weights, float).tolist(),
+            "resolved_deadlines": d if any(x is not None for x in d) else None}
+
+
+def trace_priorities(trace: Trace) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The ``(weights, deadlines)`` a run recorded (:func:`priorities_record`), None if absent."""
+    sc = trace.scenario or {}
+    w, d = sc.get("resolved_priorities"), sc.get("resolved_deadlines")
+    n = trace.n_vertices
+    weights = None if w is None else check_weights(w, n, "resolved_priorities")
+    deadlines = None if d is None else _check_deadlines(
+        [math.inf if x is None else x for x in d], n)
+    return weights, deadlines
+
+
+#: the weighted columns of a run summary and the result store (NaN without priorities)
+SUMMARY_KEYS = ("weighted_mean_idleness", "weighted_mean_max_idleness", "worst_weighted_idleness",
+                "compliance_mean", "compliance_weighted", "compliance_worst",
+                "compliance_worst_vertex")
+
+
+def priority_summary(trace: Trace, mat: np.ndarray | None = None,
+                     warmup: float = 0.0) -> dict[str, Any]:
+    """:func:`weighted_summary` of a run that recorded priorities or deadlines, else {}."""
+    weights, deadlines = trace_priorities(trace)
+    if weights is None and deadlines is None:
+        return {}
+    w = np.ones(trace.n_vertices) if weights is None else weights
+    return weighted_summary(trace, w, deadlines, mat=mat, warmup=warmup)

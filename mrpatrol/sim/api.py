@@ -16,9 +16,12 @@ from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.graph.poses import starts_from_poses
 from mrpatrol.graph.spec import resolve_map
 from mrpatrol.sim import budget
+from mrpatrol.graph.priorities import Priorities, resolve_run
+from mrpatrol.metrics import weighted
 from mrpatrol.sim.engine import Engine, random_starts
 from mrpatrol.sim.events import prepare_events
 from mrpatrol.sim.scenario import Scenario
+from mrpatrol.sim.speeds import resolve_speeds
 from mrpatrol.sim.trace import Trace
 from mrpatrol.strategies.registry import get_strategy
 
@@ -111,7 +114,10 @@ def run_scenario(scenario: Scenario, graph: PatrolGraph | None = None,
     if not isinstance(scenario, Scenario):
         raise ConfigError(f"run_scenario needs a Scenario, got {type(scenario).__name__}")
     g = graph if graph is not None else resolve_map(scenario.map)
-    budget.check_run(g, scenario.n_agents, scenario.duration, scenario.speed, scenario.speed_noise)
+    team = resolve_speeds(scenario.speed, scenario.n_agents, scenario.join_speed)
+    budget.check_run(g, scenario.n_agents, scenario.duration, max((*team.speeds, team.join_speed)),
+                     scenario.speed_noise)
+    prio = run_priorities(g, scenario)
     cls = get_strategy(scenario.strategy)
     cls.parse_params(scenario.params)  # fail fast with a clear message
     starts = resolve_starts(g, scenario)
@@ -119,13 +125,32 @@ def run_scenario(scenario: Scenario, graph: PatrolGraph | None = None,
                 if scenario.events else ())
     t0 = time.perf_counter()
     engine = Engine(g, cls, dict(scenario.params), scenario.n_agents, starts,
-                    progress=progress, events=concrete, **scenario.engine_kwargs())
+                    progress=progress, events=concrete, priorities=prio.weights,
+                    **scenario.engine_kwargs())
     trace = engine.run()
     trace.scenario = scenario.model_dump(mode="json")
     trace.scenario["params"] = {k: (v if isinstance(v, str | int | float | bool | None) else repr(v))
                                 for k, v in scenario.params.items()}
     trace.scenario["resolved_starts"] = starts
+    if scenario.priorities is not None or scenario.deadlines is not None or not prio.uniform:
+        trace.scenario.update(weighted.priorities_record(prio))
     return SimulationResult(trace, scenario, time.perf_counter() - t0)
+
+
+def run_priorities(graph: PatrolGraph, scenario: Scenario) -> Priorities:
+    """The run's vertex weights and deadlines (docs/priorities.md): the map's ``priority``
+    attributes and side file ``MAP.priorities.yaml``, then ``scenario.priorities`` and
+    ``scenario.deadlines``; ``select`` draws from the scenario's seed.
+
+    Raises
+    ------
+    ConfigError
+        A vertex that is not on the map, or an invalid spec (one line naming its source).
+    """
+    mp = Path(scenario.map)
+    map_path = mp if mp.is_file() else graph.meta.get("path")
+    return resolve_run(graph, scenario.priorities, scenario.deadlines, scenario.seed,
+                       map_path=map_path)
 
 
 #: the order of simulate()'s positional arguments after ``graph`` (kept for old callers)
@@ -145,7 +170,8 @@ def simulate(graph: PatrolGraph | str | Path | Scenario, *args: Any,
     *args, **kwargs
         Any :class:`Scenario` field by name (``strategy``, ``n_agents``, ``duration``,
         ``seed``, ``speed``, ``starts``, ``loss``, ``comm_range``, ``delay``,
-        ``speed_noise``, ``loss_mode``, ``poses_file``, ``events`` (a list of event dicts
+        ``speed_noise``, ``loss_mode``, ``poses_file``, ``priorities`` (``{vertex: weight}``
+        or a file), ``deadlines``, ``use_priorities``, ``events`` (a list of event dicts
         or models, docs/open-world.md; validated against the map up front, errors name
         ``events[i]``), ``graph_knowledge``, ...; the first nine may also be
         given by position in that order), with the Scenario's defaults; every other

@@ -45,6 +45,7 @@ import numpy as np
 from mrpatrol.errors import ConfigError
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.sim.budget import check_run_values
+from mrpatrol.sim.speeds import resolve_speeds
 from mrpatrol.sim.trace import Trace
 from mrpatrol.strategies.base import DECISION_PENDING, Message, RobotContext, Strategy
 
@@ -184,7 +185,7 @@ class Engine:
         *,
         duration: float,
         seed: int = 0,
-        speed: float = 1.0,
+        speed: float | Sequence[float] = 1.0,
         speed_noise: float = 0.0,
         loss: float = 0.0,
         loss_mode: str = "per_recipient",
@@ -194,6 +195,8 @@ class Engine:
         lazy_delivery: bool = True,
         events: Sequence[Any] = (),
         graph_knowledge: str = "global",
+        join_speed: float | None = None,
+        priorities: np.ndarray | None = None,
     ) -> None:
         """Build one run (nothing runs before :meth:`run` or :meth:`advance`).
 
@@ -215,13 +218,23 @@ class Engine:
             expanded, in application order). Empty: the static engine, unchanged.
         graph_knowledge : {"global", "local"}
             What robots know of map changes (docs/open-world.md).
+        join_speed : float, optional
+            Speed of robots that join later (:func:`~mrpatrol.sim.speeds.resolve_speeds`).
+        priorities : array-like, optional
+            Vertex weights (N,) > 0 handed to every strategy through its context
+            (:attr:`Strategy.priorities`; a strategy run with ``use_priorities=False``
+            ignores them); equal weights are the same as none.
+
+        ``speed`` is one number or one per robot (docs/priorities.md, "Mixed teams"): each
+        robot's legs take ``length / its speed``; ``RobotContext.speed`` is its own speed.
         """
         if len(starts) != n_agents:
             raise ConfigError(f"starts: {len(starts)} vertices for {n_agents} agents")
         for v in starts:
             if not 0 <= v < graph.n_vertices:
                 raise ConfigError(f"starts: vertex {v} is outside 0..{graph.n_vertices - 1}")
-        check_run_values(duration, speed, speed_noise)
+        self.speeds = resolve_speeds(speed, n_agents, join_speed)
+        check_run_values(duration, self.speeds.slowest, speed_noise)
         if graph_knowledge not in ("global", "local"):
             raise ConfigError(f"graph_knowledge: {graph_knowledge!r} is not one of global, local")
         self.graph = graph
@@ -230,7 +243,12 @@ class Engine:
         self.n_agents = n_agents
         self.starts = [int(v) for v in starts]
         self.duration = float(duration)
-        self.speed = float(speed)
+        #: the team's speed (m/s); a mixed team's robots move at ``speeds.of(robot)``
+        self.speed = self.speeds.join_speed if self.speeds.uniform else self.speeds.speeds[0]
+        #: per-robot speeds of a mixed team (grows as robots join), None for a uniform team
+        self.robot_speeds: list[float] | None = (None if self.speeds.uniform
+                                                 else list(self.speeds.speeds))
+        self.priorities = _strategy_weights(priorities, graph.n_vertices)
         self.speed_noise = float(speed_noise)
         self.progress = progress
         ss = np.random.SeedSequence(seed)
@@ -241,7 +259,7 @@ class Engine:
             for a in range(n_agents)
         ]
         #: each robot's :class:`RobotContext`: all the engine reads of a strategy's state
-        self.contexts = [RobotContext(a, self.speed) for a in range(n_agents)]
+        self.contexts = [self.new_context(a) for a in range(n_agents)]
         for st, ctx in zip(self.strategies, self.contexts, strict=True):
             st.bind(ctx)
         self.lazy_delivery = lazy_delivery
@@ -318,6 +336,11 @@ class Engine:
         return self.result is not None
 
     # ---------------------------------------------------------------- helpers
+    def new_context(self, a: int) -> RobotContext:
+        """The :class:`RobotContext` of robot ``a`` (its own speed, the team's speeds, the
+        vertex weights); also for robots that join (open world)."""
+        return RobotContext(a, self.speeds.of(a), self.speeds.speeds, self.priorities)
+
     def position(self, a: int, t: float) -> tuple[float, float]:
         t0, t1, x0, y0, x1, y1 = self.leg[a]
         if t >= t1:
@@ -436,6 +459,7 @@ class Engine:
         adj_len, paths = self.graph.adjacency_lengths, self.graph.paths
         direct_cache, direct_ok = self._direct, self._direct_ok
         speed, noise, gauss = self.speed, self.speed_noise, self.motion_rng.gauss
+        robot_speed = self.robot_speeds  # None: one speed for the team
         push = heapq.heappush
         track_legs = self.bus.range2 is not None
 
@@ -450,7 +474,7 @@ class Engine:
             if ok is None:
                 ok = direct_ok(v)
             nxt = gl if ok.get(gl, False) else paths.next_hop(v, gl)
-            dt = adj_len[v][nxt] / speed
+            dt = adj_len[v][nxt] / (speed if robot_speed is None else robot_speed[a])
             if noise:
                 dt /= max(0.05, 1.0 + noise * gauss(0.0, 1.0))
             t1 = t + dt
@@ -602,8 +626,23 @@ class Engine:
             leg_from=lf.astype(np.int32), leg_to=lt.astype(np.int32),
             messages_sent=np.asarray(self.bus.sent), messages_delivered=np.asarray(self.bus.delivered),
             messages_lost=np.asarray(self.bus.lost),
+            speeds=None if self.robot_speeds is None else np.asarray(self.robot_speeds),
             **(self.world.trace_fields() if self.world else {}),
         )
+
+
+def _strategy_weights(priorities: Any, n_vertices: int) -> np.ndarray | None:
+    """The weights strategies see: a read-only copy, or None (none, or all equal)."""
+    if priorities is None:
+        return None
+    w = np.array(priorities, dtype=np.float64)
+    if w.shape != (n_vertices,) or not (np.isfinite(w).all() and (w > 0).all()):
+        raise ConfigError(f"priorities: expected {n_vertices} positive finite weights, got "
+                          f"shape {w.shape}")
+    if np.all(w == w[0]):
+        return None
+    w.setflags(write=False)
+    return w
 
 
 def _handler(strategy: Strategy, lazy: bool = True) -> Callable[[Message, float], list[Message] | None]:

@@ -42,7 +42,7 @@ import numpy as np
 
 from mrpatrol.sim.events import EdgeTimeline, TeamTimeline, event_to_dict
 from mrpatrol.sim.world import WorldMap
-from mrpatrol.strategies.base import Message, RobotContext
+from mrpatrol.strategies.base import Message
 
 if TYPE_CHECKING:
     from mrpatrol.sim.engine import Engine
@@ -121,7 +121,9 @@ class OpenWorld:
         rng = np.random.default_rng(np.random.SeedSequence([eng.seed, JOIN_TAG, r]))
         graph = self.map.view(frozenset() if self.local else None)
         st = eng.strategy_cls(r, graph, eng.n_agents, rng, **eng.params)
-        ctx = RobotContext(r, eng.speed)
+        ctx = eng.new_context(r)
+        if eng.robot_speeds is not None:
+            eng.robot_speeds.append(ctx.speed)
         st.bind(ctx)
         _guard(st)
         eng.strategies.append(st)
@@ -235,6 +237,7 @@ class OpenWorld:
         true_view = world.view()
         true_len = true_view.adjacency_lengths
         speed, noise, gauss = eng.speed, eng.speed_noise, eng.motion_rng.gauss
+        robot_speed = eng.robot_speeds  # None: one speed for the team
         push = heapq.heappush
         track_legs = eng.bus.range2 is not None
         learn = self._learn
@@ -256,7 +259,7 @@ class OpenWorld:
                 eng._seq += 1
                 push(heap, (t + STAY_SECONDS, ARRIVE, a, eng._seq, v))
                 return
-            dt /= speed
+            dt /= speed if robot_speed is None else robot_speed[a]
             if noise:
                 dt /= max(0.05, 1.0 + noise * gauss(0.0, 1.0))
             t1 = t + dt

@@ -157,8 +157,10 @@ class Scenario(BaseModel):
                                 "(default: unlimited).")
     delay: Annotated[float, Knob("--delay"), Finite] = Field(
         0.0, ge=0, description="Message latency in seconds.")
-    speed: Annotated[float, Knob("--speed"), Finite] = Field(
-        1.0, gt=0, description="Robot speed in m/s.")
+    speed: Annotated[float | list[float] | Literal["mixed"], Knob("--speed", cli_type=str),
+                     BeforeValidator(lambda v: _speed_value(v))] = Field(
+        1.0, description="Robot speed in m/s: one number, one per robot (1,0.5,0.5) or 'mixed' "
+                         "(the last half of the team at half speed).")
     speed_noise: Annotated[float, Knob("--speed-noise"), Finite] = Field(
         0.0, ge=0, description="Std σ of a multiplicative per-leg speed factor max(0.05, 1 + σ·N(0,1)).")
     duration: Annotated[float, Knob("--duration", "-d", cli_type=str), BeforeValidator(parse_duration),
@@ -172,6 +174,44 @@ class Scenario(BaseModel):
     graph_knowledge: Annotated[GraphKnowledge, Knob("--graph-knowledge", report=False)] = Field(
         DEFAULT_GRAPH_KNOWLEDGE, description="What robots know of map changes: global (the true map "
                                              "at once) or local (learnt at an edge's endpoints).")
+
+    # --- priorities and mixed teams (#13): docs/priorities.md
+    join_speed: Annotated[float | None, Knob("--join-speed", report=False), Finite] = Field(
+        None, gt=0, description="Speed (m/s) of robots that join during the run (default: the team's "
+                                "speed, or 1 m/s for a mixed team).")
+    priorities: Annotated[str | dict[Any, Any] | None, Knob("--priorities", cli_type=str | None,
+                                                            engine=False, report=False),
+                          BeforeValidator(lambda v: _priority_spec(v, "priorities"))] = Field(
+        None, description="Vertex priorities: a YAML/JSON file {vertex: weight}, a mapping, or "
+                          "{select: {fraction: 0.1, weight: 5}} (default: the map's priority "
+                          "attributes and MAP.priorities.yaml).")
+    deadlines: Annotated[float | str | dict[Any, Any] | None, Knob("--deadlines", cli_type=str | None,
+                                                                   engine=False, report=False),
+                         BeforeValidator(lambda v: _deadline_spec(v))] = Field(
+        None, description="Per-vertex deadlines (largest acceptable idleness, s): one number for "
+                          "every vertex, a YAML/JSON file {vertex: seconds}, or a mapping.")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _team_speeds(cls, data: Any) -> Any:
+        """'mixed' → the mixed preset's team; a per-robot list must fit the team."""
+        if not isinstance(data, dict):
+            return data
+        sp = data.get("speed")
+        n = data.get("n_agents", 4)
+        if isinstance(sp, str) and sp.strip().lower() == "mixed" and isinstance(n, int) \
+                and not isinstance(n, bool) and n >= 1:
+            from mrpatrol.sim.speeds import mixed_team
+
+            data = {**data, "speed": mixed_team(n)}
+        return data
+
+    @model_validator(mode="after")
+    def _speeds_fit_team(self) -> Scenario:
+        if isinstance(self.speed, list) and len(self.speed) != self.n_agents:
+            raise ValueError(f"speed: got {len(self.speed)} speeds for a team of {self.n_agents} "
+                             "robots (give one number, or one per robot)")
+        return self
 
     # ---------------------------------------------------------------- validation
     def __init__(self, **data: Any) -> None:
@@ -233,6 +273,12 @@ class Scenario(BaseModel):
             d["events"] = [event_to_dict(e) for e in self.events]
         if self.graph_knowledge == DEFAULT_GRAPH_KNOWLEDGE:
             del d["graph_knowledge"]
+        # priorities and mixed teams (#13): dropped at their defaults, files by content
+        for name in ("join_speed", "priorities", "deadlines"):
+            if d[name] is None:
+                del d[name]
+            elif isinstance(d[name], str):
+                d[name] = _content_key(d[name])
         return d
 
     def scenario_id(self) -> str:
@@ -242,6 +288,88 @@ class Scenario(BaseModel):
     def engine_kwargs(self) -> dict[str, Any]:
         """The Engine keywords this scenario sets (every field whose Knob says ``engine``)."""
         return {name: getattr(self, name) for name in ENGINE_FIELDS}
+
+
+# --- priorities and mixed teams (#13): field parsers
+def _speed_value(value: Any) -> Any:
+    """A speed as given (number, list, CLI text ``1,0.5``, ``mixed``) → a number, or a list of
+    per-robot numbers; a list whose entries are all equal is that number (same scenario id)."""
+    if isinstance(value, str):
+        text = value.strip()
+        if text.lower() == "mixed":
+            return "mixed"  # resolved with the team size (Scenario._team_speeds)
+        parts = [p.strip() for p in text.split(",")]
+        out = []
+        for p in parts:
+            try:
+                out.append(float(p))
+            except ValueError:
+                raise ValueError(f"{p!r} is not a number (e.g. 1, 1,0.5,0.5 or mixed)") from None
+        value = out[0] if len(out) == 1 else out
+    value = _plain(value)
+    if isinstance(value, list):
+        vals = [_one_speed(v) for v in value]
+        if not vals:
+            raise ValueError("the list of speeds is empty (give one number, or one per robot)")
+        return vals[0] if all(v == vals[0] for v in vals) else vals
+    return _one_speed(value)
+
+
+def _one_speed(v: Any) -> Any:
+    import math
+
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return v  # pydantic names the type error
+    if not math.isfinite(v):
+        raise ValueError("Input should be a finite number")
+    if not v > 0:
+        raise ValueError("Input should be greater than 0")
+    return float(v)
+
+
+def _priority_spec(value: Any, what: str) -> Any:
+    """Check a priorities spec where it enters: a file is read and validated, a mapping
+    validated (vertex ids are checked against the map when the run starts)."""
+    value = _plain(value)
+    if value is None:
+        return None
+    from mrpatrol.graph.priorities import load_priority_file, parse_priorities
+
+    try:
+        if isinstance(value, str):
+            load_priority_file(value)
+        elif isinstance(value, dict):
+            parse_priorities(value, source=what)
+        else:
+            raise ValueError(f"expected a file or a mapping {{vertex: weight}}, got "
+                             f"{type(value).__name__}")
+    except ConfigError as exc:
+        raise ValueError(str(exc)) from None
+    return value
+
+
+def _deadline_spec(value: Any) -> Any:
+    """Deadlines: a number (every vertex), a file or a mapping ``{vertex: seconds}``."""
+    value = _plain(value)
+    if isinstance(value, bool):
+        raise ValueError("expected seconds, a file or a mapping {vertex: seconds}, got a boolean")
+    if isinstance(value, int | float):
+        return _one_speed(value)  # positive, finite
+    if isinstance(value, str):
+        text = value.strip()
+        try:
+            return _one_speed(float(parse_duration(text)))
+        except ValueError:
+            pass
+    if value is None:
+        return None
+    from mrpatrol.graph.priorities import deadline_spec
+
+    try:
+        deadline_spec(value)
+    except ConfigError as exc:
+        raise ValueError(str(exc)) from None
+    return value
 
 
 class ScenarioError(ConfigError):
@@ -261,6 +389,9 @@ def scenario_error(exc: ValidationError) -> ConfigError:
     if err["type"] == "extra_forbidden":
         return ScenarioError(loc, loc, f"unknown field (known: {', '.join(Scenario.model_fields)})")
     msg = err["msg"].removeprefix("Value error, ")
+    head, _, rest = msg.partition(": ")
+    if not parts and rest and head in Scenario.model_fields:  # a model check naming its field
+        return ScenarioError(head, head, rest)
     val = err.get("input")
     quiet = isinstance(val, dict) or err["type"] in ("missing", "value_error")
     shown = "" if quiet else f" (got {val!r})"

@@ -67,6 +67,9 @@ class Trace:
         Message counts per sending robot.
     scenario : dict
         The Scenario the run came from (JSON-able), with its resolved start vertices.
+    speeds : numpy.ndarray or None
+        Each robot's nominal speed (m/s) in a mixed team (joined robots included); None
+        when every robot has the scenario's one ``speed``.
 
     Examples
     --------
@@ -106,6 +109,8 @@ class Trace:
     #: open-world runs: ``EdgeTimeline.to_rows()``
     edge_timeline: list[dict[str, Any]] = field(default_factory=list)
     graph_knowledge: str = "global"
+    #: mixed teams: each robot's nominal speed (None: every robot at the scenario's speed)
+    speeds: np.ndarray | None = None
 
     def team_timeline(self) -> Any:
         """The run's :class:`~mrpatrol.sim.events.TeamTimeline` (every robot alive
@@ -236,6 +241,8 @@ class Trace:
                     ("lost", self.messages_lost))},
             }
             files = list(TRACE_FILES)
+            if self.speeds is not None:
+                meta["speeds"] = np.asarray(self.speeds, float).tolist()
             if self.events:
                 meta["events"] = self.events
                 meta["graph_knowledge"] = self.graph_knowledge
@@ -331,6 +338,7 @@ class Trace:
             else np.asarray(msgs["delivered"]),
             messages_lost=None if msgs.get("lost") is None else np.asarray(msgs["lost"]),
             scenario=meta.get("scenario", {}), **kw, **_open_world(d, meta, read),
+            speeds=None if meta.get("speeds") is None else np.asarray(meta["speeds"], float),
         )
 
     def equals(self, other: Trace) -> bool:

@@ -123,6 +123,13 @@ class RobotContext:
         The robot's id.
     speed : float, default 1.0
         The robot's nominal speed in m/s (:attr:`Strategy.speed`).
+    team_speeds : tuple of float, optional
+        The nominal speeds of the initial team, by robot id (default: every robot at
+        ``speed``), for strategies that plan for the team in time (mixed teams, issue 13).
+    priorities : numpy.ndarray, optional
+        The vertex weights the strategy should patrol by (read-only, (N,)), or None for
+        none — no priorities given, all weights equal, or ``use_priorities=False``
+        (:attr:`Strategy.priorities`, docs/priorities.md).
 
     Attributes
     ----------
@@ -132,11 +139,15 @@ class RobotContext:
         Requested end of a wait at the current vertex (0: none, wait the default 1 s).
     """
 
-    __slots__ = ("agent", "speed", "stay", "wakeups")
+    __slots__ = ("agent", "priorities", "speed", "stay", "team_speeds", "wakeups")
 
-    def __init__(self, agent: int, speed: float = 1.0) -> None:
+    def __init__(self, agent: int, speed: float = 1.0, team_speeds: Sequence[float] | None = None,
+                 priorities: np.ndarray | None = None) -> None:
         self.agent = agent
         self.speed = float(speed)
+        self.team_speeds: tuple[float, ...] | None = (None if team_speeds is None
+                                                      else tuple(float(s) for s in team_speeds))
+        self.priorities = priorities
         self.wakeups: list[float] = []
         self.stay = 0.0
 
@@ -153,6 +164,16 @@ class RobotContext:
     def __repr__(self) -> str:
         return (f"RobotContext(agent={self.agent}, speed={self.speed}, wakeups={self.wakeups}, "
                 f"stay={self.stay})")
+
+
+def _use_priorities(params: dict[str, Any]) -> bool:
+    """The ``use_priorities`` parameter (default True): a bool, or true/false text (CLI)."""
+    v = params.get("use_priorities", True)
+    if isinstance(v, str) and v.strip().lower() in ("true", "false", "1", "0", "yes", "no"):
+        return v.strip().lower() in ("true", "1", "yes")
+    if not isinstance(v, bool | np.bool_):
+        raise ValueError(f"expected true or false, got {v!r}")
+    return bool(v)
 
 
 class NoParams(BaseModel):
@@ -185,6 +206,8 @@ class Strategy:
         self.n_agents = n_agents
         self.rng = rng
         self.params = self.parse_params(params)
+        #: patrol by the run's priorities (the ``use_priorities`` parameter every strategy takes)
+        self.use_priorities = _use_priorities(params)
         #: this robot's link to the simulator (see :class:`RobotContext` and :meth:`bind`)
         self.context = RobotContext(agent_id)
         #: delivered ``(msg, delivery_time)`` pairs of a ``lazy_messages`` strategy
@@ -207,15 +230,61 @@ class Strategy:
     def speed(self, value: float) -> None:  # for drivers other than the engine (tests)
         self.context.speed = float(value)
 
+    @property
+    def priorities(self) -> np.ndarray | None:
+        """The vertex weights to patrol by, from the context: a read-only (N,) array, or
+        None when the run has no priorities (or all weights are equal, or
+        ``use_priorities=False``). Set before :meth:`on_start`; see docs/priorities.md."""
+        return self.context.priorities if self.use_priorities else None
+
+    def idleness_scale(self) -> list[float] | None:
+        """Per-vertex factors for "weighted idleness" (``w / mean w``, a list for cheap
+        look-ups), or None when there are no priorities: ``I(v) · scale[v]`` is the one
+        rule every priority-aware strategy uses (:func:`mrpatrol.graph.priorities.idleness_scale`).
+        Computed once per robot, on first use."""
+        w = self.priorities
+        if w is None:
+            return None
+        cached = getattr(self, "_idleness_scale", None)
+        if cached is None or cached[0] is not w:
+            from mrpatrol.graph.priorities import idleness_scale
+
+            cached = self._idleness_scale = (w, idleness_scale(w).tolist())
+        return cached[1]
+
+    def team_speed(self) -> float:
+        """A reference speed of the team (mean nominal speed of the initial team; the robot's
+        own speed when unknown). ``team_speed() / speed`` is how much longer this robot takes
+        than a nominal teammate (exactly 1.0 in a homogeneous team)."""
+        ts = self.context.team_speeds
+        if not ts:
+            return self.context.speed
+        first = ts[0]
+        return first if all(s == first for s in ts) else sum(ts) / len(ts)
+
+    def time_factor(self) -> float:
+        """``team_speed() / speed``: > 1 for a slow robot, exactly 1.0 in a homogeneous team."""
+        own, ref = self.context.speed, self.team_speed()
+        return 1.0 if own == ref else ref / own
+
     @classmethod
     def parse_params(cls, params: dict[str, Any]) -> BaseModel:
+        """Validate ``params`` with :attr:`Params` (``use_priorities``, taken by every
+        strategy, is checked here and left out of the model)."""
+        if "use_priorities" in params:
+            params = dict(params)
+            try:
+                _use_priorities(params)
+            except ValueError as exc:
+                raise ConfigError(f"strategy {cls.name}: parameter 'use_priorities': {exc}") from None
+            del params["use_priorities"]
         try:
             return cls.Params(**params)
         except ValidationError as exc:
             err = exc.errors()[0]
             field = ".".join(str(x) for x in err["loc"]) or "params"
             if err["type"] == "extra_forbidden":
-                known = ", ".join(cls.Params.model_fields) or "none"
+                known = ", ".join([*cls.Params.model_fields, "use_priorities"])
                 raise ConfigError(f"strategy {cls.name}: unknown parameter {field!r} "
                                   f"(known: {known})") from None
             raise ConfigError(f"strategy {cls.name}: parameter {field!r}: {err['msg']}") from None

@@ -212,6 +212,8 @@ class Strategy:
         self.context = RobotContext(agent_id)
         #: delivered ``(msg, delivery_time)`` pairs of a ``lazy_messages`` strategy
         self.inbox: list[tuple[Message, float]] = []
+        #: :meth:`idleness_scale` of the bound context (None: no priorities), set by :meth:`bind`
+        self.weight_scale: list[float] | None = None
 
     def bind(self, context: RobotContext) -> None:
         """Attach the simulator's :class:`RobotContext` (the engine calls this before
@@ -219,6 +221,7 @@ class Strategy:
         context.wakeups.extend(self.context.wakeups)
         context.stay = context.stay or self.context.stay
         self.context = context
+        self.weight_scale = self.idleness_scale()
 
     @property
     def speed(self) -> float:

@@ -6,6 +6,7 @@ and the posterior of moving there is
     P(w) = G1 · exp(ln(1/G1) · gain / G2)   if gain < G2,   else 1,
 
 i.e. ``G1^(1 − gain/G2)`` rising from G1 (the paper's L) at gain 0 to 1 at gain G2 (M).
+With priorities (docs/priorities.md) the gain's idleness is weighted, ``I(w) · w_w / mean w``.
 
 **Units** (simulator-notes.md §4.11): patrolling_sim divides idleness in seconds by the
 edge cost in *pixels* (``gain_units="ps"``, the default; pixel cost = length /
@@ -82,10 +83,16 @@ class BayesRule:
             lambda: [tuple(c if c >= emin_f else emin_f for c in row) for row in costs])
 
     def posteriors(self, last: list[float], nbrs: tuple[int, ...], denominators: tuple[float, ...],
-                   t: float) -> list[float]:
-        """P(w) for each neighbour, from the last-visit times ``last`` at time ``t``."""
+                   t: float, scale: list[float] | None = None) -> list[float]:
+        """P(w) for each neighbour, from the last-visit times ``last`` at time ``t``; with
+        ``scale`` (priorities, ``w / mean w``) the gain uses the weighted idleness."""
         g1, g2, k, exp = self.G1, self.G2, self.log_scale, math.exp
         out = []
+        if scale is not None:
+            for w, d in zip(nbrs, denominators, strict=True):
+                gain = (t - last[w]) * scale[w] / d
+                out.append(g1 * exp(k * gain) if gain < g2 else 1.0)
+            return out
         for w, d in zip(nbrs, denominators, strict=True):
             gain = (t - last[w]) / d
             out.append(g1 * exp(k * gain) if gain < g2 else 1.0)

@@ -36,6 +36,9 @@ counts and only idleness decides. ``reward="counts"`` is the intended rule: rewa
 least visited candidate by ``n(w)/deg(w)`` (ties: the idlest of them), punish the most
 visited (ties: the least idle), in the C++'s order.
 
+Priorities (docs/priorities.md): C(u) in the prior and the idleness in the learning rule
+are weighted by ``w_u / mean w``.
+
 Choices: every delivered message is applied at its delivery time (patrolling_sim keeps
 only the last one per 33 ms tick); ``0·log 0 = 0`` in the entropy (the C++ computes NaN,
 which would poison h for ever); the team size is R, not the C++'s growing TEAMSIZE.
@@ -238,6 +241,10 @@ class CBLS(Strategy):
             self.decision = (c, cand, old_h)
             return nbrs[cand[0]]
         cavg = self.current_average
+        sc = self.weight_scale
+        if sc is not None:  # priorities: the statistics of heavy vertices count more
+            def cavg(u: int, _c=self.current_average, _s=sc) -> float:
+                return _c(u) * _s[u]
         w1 = self._w1
         priors = []
         for i in cand:
@@ -278,7 +285,9 @@ class CBLS(Strategy):
             return
         nbrs = self.graph.adjacency[c]
         last = self.last
-        idle = [t - last[nbrs[i]] for i in cand]
+        sc = self.weight_scale
+        idle = ([t - last[nbrs[i]] for i in cand] if sc is None
+                else [(t - last[nbrs[i]]) * sc[nbrs[i]] for i in cand])
         if self.params.reward == "idleness":
             signs = idleness_signs(idle)
         else:

@@ -19,6 +19,10 @@ This port:
   ``L/(2kv)`` for the time-average idleness. Robots that arrive early (speed noise) wait
   for their slot; late ones cannot catch up. With one robot there is nothing to space:
   it starts the tour at its start vertex.
+* **Priorities** (docs/priorities.md): the tour repeats heavy vertices, evenly spaced
+  (:mod:`mrpatrol.strategies.weighted_tours`), so they are visited proportionally more often.
+* **Mixed teams**: the slots move at the team's slowest speed, so every robot keeps up and
+  the spacing holds; a faster robot waits for its slot at each vertex.
 * ``spacing="start"`` is patrolling_sim's behaviour: each robot rotates the tour to its
   own start vertex and walks it at once, so the spacing is wherever the robots started.
 """
@@ -26,7 +30,7 @@ This port:
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -67,12 +71,19 @@ class CyclicTour(TourPatrol):
     name = "cgg"
     Params = CGGParams
 
+    def bind(self, context: Any) -> None:
+        """Slots move at the slowest speed of the team (mixed teams): every robot can keep
+        up, so the spacing holds; faster robots wait for their slot at vertices."""
+        super().bind(context)
+        team = context.team_speeds or ()
+        self.pace = min((self.speed, *team))
+
     def plan(self, start: int, t: float) -> tuple[Tour, int, float | None]:
-        tour = reachable_tour(self.graph, start, self.params.tsp_runs)
+        tour = self.weighted(reachable_tour(self.graph, start, self.params.tsp_runs))
         rank, k = self.team_position()
         if self.params.spacing == "start" or k == 1 or len(tour) == 1 or tour.length <= 0:
             return tour, tour.index(start), None
         row = self.graph.paths.row(start)
         dists = [float(row[v]) for v in tour.order]
-        j, metres = join_slot(tour, slot_position(rank, k, tour.length, self.speed, t), dists)
-        return tour, j, t + metres / self.speed
+        j, metres = join_slot(tour, slot_position(rank, k, tour.length, self.pace, t), dists)
+        return tour, j, t + metres / self.pace

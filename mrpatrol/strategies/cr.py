@@ -2,7 +2,8 @@
 
 Each robot goes to the neighbour with the highest idleness in its *own* belief (its own
 visits only, no messages); exact ties are broken at random, so the first decision, when
-every idleness is 0, picks a random neighbour.
+every idleness is 0, picks a random neighbour. With priorities (docs/priorities.md) the
+idleness is weighted, ``I(w) · w_w / mean w``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ class ConscientiousReactive(Strategy):
             return vertex, []
         if len(nbrs) == 1:
             return nbrs[0], []
-        last = self.belief.last
+        last, sc = self.belief.last, self.weight_scale
+        if sc is not None:  # priorities: the highest weighted idleness
+            return self.choose(nbrs, [(t - last[w]) * sc[w] for w in nbrs]), []
         # highest idleness = earliest last visit
         return self.choose(nbrs, [-last[w] for w in nbrs]), []

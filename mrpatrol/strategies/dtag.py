@@ -17,6 +17,8 @@ gives it up at once, as patrolling_sim does: it takes that goal as its current v
 it, decides again and heads for the new goal without telling anyone. In this simulator
 the robot turns at the next vertex it reaches (robots move vertex to vertex).
 
+With priorities (docs/priorities.md) the idleness term is weighted, ``θ_idl·g(v)·w_v/mean w``.
+
 Choices (faithful by default): vertices passed on the way to a distant goal are not
 visits for the robot's own estimate (``learn_passes=False``, baselines.md §1.5; the
 metrics still count them); messages carry Int16 tenths (``quantise``). The Int16 cap is
@@ -77,6 +79,7 @@ class DTAGreedy(Strategy):
         self._static: dict[int, np.ndarray] = {}
         self._u = np.empty(n)
         self._theta_idl = float(p.theta_idleness)
+        self._scale: np.ndarray | None = None
         self.redirect: int | None = None
         self._outbox: list[Message] = []
         #: True once the map view changed (open world: distances may be infinite)
@@ -92,6 +95,8 @@ class DTAGreedy(Strategy):
         idle.zero(c, t)
         u = self._u
         np.subtract(t, idle.last, out=u)
+        if self._scale is not None:  # priorities: θ_idl · g(v) · w_v / mean w
+            u *= self._scale
         if self._theta_idl != 1.0:
             u *= self._theta_idl
         u += self._static_term(c)
@@ -129,6 +134,10 @@ class DTAGreedy(Strategy):
             return self.next, []
         vector = self.idle.encode(t, claim=self.next)
         return self.next, [Message(self.agent_id, IDLENESS, (vector, self.next))]
+
+    def bind(self, context: Any) -> None:
+        super().bind(context)
+        self._scale = None if self.weight_scale is None else np.asarray(self.weight_scale)
 
     # ------------------------------------------------------------------ callbacks
     def on_start(self, vertex: int, t: float) -> list[Message]:

@@ -44,6 +44,9 @@ model; with loss, delay or range limits robots simply hold stale bids. A lost TR
 nobody answers, the timer fires and the auctioneer keeps its own bid, so with loss = 1
 every robot wins every auction and patrols greedily on its own estimate.
 
+Priorities and mixed teams (docs/priorities.md): the utility's idleness term is weighted,
+``θ_idl·g(v)·w_v/mean w``, and bids are multiplied by ``v_team / v_own`` (bids in time).
+
 Choices (faithful unless said, baselines.md §1.5, §12 quirks): the "repeat goal" quirk is
 kept (when all vertices get marked, ``next`` itself can win with bid 0 and the robot makes
 a zero-length leg, here a 1 s stay); vertices passed on the way are not own visits
@@ -134,6 +137,8 @@ class DTAP(Strategy):
         self.hops = hop_table(self.graph)
         self.hop_term = hop_terms(self.graph, p.theta_hop * n)
         self._theta_idl = float(p.theta_idleness)
+        self._scale: np.ndarray | None = None
+        self._time_factor = 1.0
         self._gain = 1.0 + p.hist
         self._replace_ties = p.ties == "replace"
         self.bid_value = [NO_BID] * n
@@ -164,7 +169,15 @@ class DTAP(Strategy):
     def bid(self, v: int) -> float:
         if v == self.next or v == self.next_next:
             return 0.0
-        return self._center_costs[v] * (1 + self.n_tasks)
+        b = self._center_costs[v] * (1 + self.n_tasks)
+        return b if self._time_factor == 1.0 else b * self._time_factor
+
+    def bind(self, context: Any) -> None:
+        """Priorities weight the utility's idleness term; in a mixed team bids are in travel
+        time relative to the team (``· v_team / v_own``: a slow robot bids higher)."""
+        super().bind(context)
+        self._scale = None if self.weight_scale is None else np.asarray(self.weight_scale)
+        self._time_factor = self.time_factor()
 
     def wire(self, value: float) -> float:
         """A bid as it travels in a message."""
@@ -254,6 +267,8 @@ class DTAP(Strategy):
             self.mark(self.current)
         u = self._u
         np.subtract(t, self.idle.last, out=u)
+        if self._scale is not None:  # priorities: θ_idl · g(v) · w_v / mean w
+            u *= self._scale
         if self._theta_idl != 1.0:
             u *= self._theta_idl
         u += self.hop_term[a]

@@ -19,6 +19,9 @@ as coded: ``E(a) = max(E(a), t)`` for the reported vertex a and
 (E never exceeds the current time), so the rule becomes shared idleness plus edge
 length. The apparent intent (a neighbour someone is about to reach scores low) is
 realised by neither; this port does not invent a third rule.
+
+With priorities (docs/priorities.md) the idleness part is weighted: ``u(w) = |t − E(w)| ·
+w_w / mean w + e(c, w)``.
 """
 
 from __future__ import annotations
@@ -91,6 +94,9 @@ class ER(Strategy):
             return c
         if len(nbrs) == 1:
             return nbrs[0]
-        exp = self.expected
+        exp, sc = self.expected, self.weight_scale
+        if sc is not None:  # priorities: the idleness part weighted, |t − E(w)|·s_w + e
+            return self.choose(nbrs, [abs(t - exp[w]) * sc[w] + e
+                                      for w, e in zip(nbrs, self.euclid[c], strict=True)])
         return self.choose(nbrs, [abs(t + e - exp[w])
                                   for w, e in zip(nbrs, self.euclid[c], strict=True)])

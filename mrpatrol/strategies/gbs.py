@@ -38,4 +38,5 @@ class GBS(SharedIdleness):
         if len(nbrs) == 1:
             return nbrs[0]
         return self.choose(nbrs, self.rule.posteriors(self.belief.last, nbrs,
-                                                      self.rule.denominators[c], t))
+                                                      self.rule.denominators[c], t,
+                                                      self.weight_scale))

@@ -12,7 +12,8 @@ a random tie).
 
 Faithful to ``heuristic_conscientious_reactive()`` in patrolling_sim: costs are the
 file's pixel costs (the units cancel; integers keep exact ties exact), and the start
-vertex begins with last visit 0.1 s.
+vertex begins with last visit 0.1 s. With priorities I is the weighted idleness
+``I · w / mean w`` (docs/priorities.md).
 """
 
 from __future__ import annotations
@@ -45,7 +46,9 @@ class HCR(OwnIdleness):
         if len(nbrs) == 1:
             return nbrs[0]
         last, costs = self.belief.last, self.costs[c]
-        idle = [t - last[w] for w in nbrs]
+        sc = self.weight_scale
+        idle = ([t - last[w] for w in nbrs] if sc is None
+                else [(t - last[w]) * sc[w] for w in nbrs])  # priorities: weighted idleness
         imax, cmax = max(idle), max(costs)
         if imax == 0.0:
             scores = [(cmax - d) / cmax for d in costs]

@@ -18,7 +18,8 @@ only on reaching it. Two parameters select the rule:
   (idleness snapshot at planning time, Cmin/Cmax over the whole graph), followed one
   vertex at a time, each an arrival.
 
-``target="heuristic", path="heuristic"`` is patrolling_sim's HPCC. Differences kept
+``target="heuristic", path="heuristic"`` is patrolling_sim's HPCC. With priorities every
+idleness above is the weighted one, ``I · w / mean w`` (docs/priorities.md). Differences kept
 deliberately: the current vertex is never a target (patrolling_sim can pick it on a
 degenerate tie and plan a zero-length path), and Dijkstra ties follow scipy's order,
 not the C++'s lowest index.
@@ -103,8 +104,19 @@ class HPCC(OwnIdleness):
         return self.plan.pop()
 
     # ------------------------------------------------------------------ decisions
-    def choose_target(self, c: int, t: float) -> int:
+    def weighted_idleness(self, t: float) -> np.ndarray:
+        """Own idleness of every vertex, times ``w / mean w`` with priorities."""
         idle = self.belief.as_array(t)
+        if self.weight_scale is not None:
+            idle *= self._scale_array
+        return idle
+
+    def bind(self, context: Any) -> None:
+        super().bind(context)
+        self._scale_array = None if self.weight_scale is None else np.asarray(self.weight_scale)
+
+    def choose_target(self, c: int, t: float) -> int:
+        idle = self.weighted_idleness(t)
         if self._heuristic_target:
             scores = self._heuristic_scores(c, idle)
         else:
@@ -137,7 +149,7 @@ class HPCC(OwnIdleness):
     def plan_path(self, c: int, target: int, t: float) -> list[int]:
         """Vertices after ``c`` up to ``target`` on patrolling_sim's idleness-aware path."""
         g = self.graph
-        idle = self.belief.as_array(t)
+        idle = self.weighted_idleness(t)
         imax = idle.max()
         cost = self._cost_term
         if imax != 0.0:

@@ -30,6 +30,11 @@ class MNS(NeuralStrategy):
 
     def neighbour_utilities(self, c: int, t: float, inv_imax: float) -> list[float]:
         last, unit, k = self.belief.last, self.net.unit, self.inv_delta
+        sc = self.weight_scale
+        if sc is not None:  # priorities: weighted idleness inputs
+            return [unit((t - last[w]) * inv_imax * sc[w], d * k)
+                    for w, d in zip(self.graph.adjacency[c], self.views.neighbour_distances(c),
+                                    strict=True)]
         return [unit((t - last[w]) * inv_imax, d * k)
                 for w, d in zip(self.graph.adjacency[c], self.views.neighbour_distances(c),
                                 strict=True)]

@@ -8,6 +8,11 @@ closure (:mod:`mrpatrol.strategies.partition`). Every robot computes the same pl
 the graph alone (cached per graph and k); robot i takes part i (parts ordered by their
 smallest vertex id; with more robots than vertices, parts are shared round-robin).
 
+Priorities (docs/priorities.md): each part's tour repeats its heavy vertices, evenly
+spaced (:mod:`mrpatrol.strategies.weighted_tours`). Mixed teams: the parts are dealt by
+speed, the longest tour to the fastest robot (:func:`by_speed`); the partition itself is
+still balanced by length, not by speed.
+
 Where patrolling_sim expects a robot to start on its route's first vertex (and sends it
 straight to the next one otherwise, §7 quirk), here a robot first walks to the vertex of
 its tour nearest to its start (lowest tour position on ties) and cycles from there. No
@@ -48,8 +53,26 @@ class MSP(TourPatrol):
             rank, k = self.team_position()
             tours = balanced_tours(self.graph, k, tsp_runs=p.tsp_runs, refine=p.refine,
                                    max_moves=p.max_moves)
+            team = self.context.team_speeds
+            if team and len(team) == k == len(tours) and self.roster.team() == list(range(k)):
+                tours = by_speed(tours, team)
             tour = tours[rank % len(tours)]
         else:  # a closure cut the map: cycle the whole reachable component
             tour = reachable_tour(self.graph, start, p.tsp_runs)
+        tour = self.weighted(tour)
         dists = [float(row[v]) for v in tour.order]
         return tour, dists.index(min(dists)), None
+
+
+def by_speed(tours: list[Tour], speeds: tuple[float, ...]) -> list[Tour]:
+    """The part tours re-dealt for a mixed team: the longest tour to the fastest robot (ids
+    break ties), so each robot's cycle time ``length / speed`` is balanced as far as the
+    partition allows. A homogeneous team keeps the order (part i for robot i)."""
+    if all(s == speeds[0] for s in speeds):
+        return tours
+    robots = sorted(range(len(speeds)), key=lambda r: (-speeds[r], r))
+    parts = sorted(range(len(tours)), key=lambda i: (-tours[i].length, i))
+    out = list(tours)
+    for r, i in zip(robots, parts, strict=True):
+        out[r] = tours[i]
+    return out

@@ -14,6 +14,10 @@ latest announced goal of every other robot. At a vertex c it
    (lowest id on ties) — if every neighbour is announced, the least-announced best one;
 4. broadcasts ``intent(reached=c, next=w)``; receivers set their last visit of c to
    the delivery time and record the sender's goal.
+
+Priorities and mixed teams (docs/priorities.md), without retraining: the idleness input is
+the weighted ``I(v)·w_v/mean w / max_v I(v)``, and the distance input is in travel time
+relative to the team, ``D(c,v)/δ · v_team/v_own`` (exactly the old input in a homogeneous team).
 """
 
 from __future__ import annotations
@@ -83,6 +87,8 @@ class NeuralStrategy(Strategy):
         #: True once the map view changed (distances may then be infinite)
         self._changed_map = is_cut(self.graph)  # built on a cut view (a joiner)
         self.inv_delta = 1.0
+        self._time_factor = 1.0
+        self._scale_array: np.ndarray | None = None
         # plain attributes: read at every decision
         self._norm_current = self.params.distance_norm == "current"
         self._penalty = float(self.params.intention_penalty)
@@ -107,9 +113,16 @@ class NeuralStrategy(Strategy):
 
     # ------------------------------------------------------------ callbacks
     def on_start(self, vertex: int, t: float) -> list[Message]:
-        self.inv_delta = 1.0 / self._eccentricity(vertex)
+        self.inv_delta = self._time_factor / self._eccentricity(vertex)
         self.expiry.set_graph(self.graph, self.speed)
         return []
+
+    def bind(self, context: Any) -> None:
+        """Priorities and speed (docs/priorities.md): the idleness input becomes
+        ``I · w/mean w`` and the distance input is in travel time, ``D/δ · v_team/v_own``."""
+        super().bind(context)
+        self._time_factor = self.time_factor()
+        self._scale_array = None if self.weight_scale is None else np.asarray(self.weight_scale)
 
     def _eccentricity(self, v: int) -> float:
         if self._changed_map:
@@ -144,7 +157,7 @@ class NeuralStrategy(Strategy):
         belief = self.belief
         belief.visit(vertex, t)
         if self._norm_current:
-            self.inv_delta = 1.0 / self._eccentricity(vertex)
+            self.inv_delta = self._time_factor / self._eccentricity(vertex)
         expiry = self.expiry
         if t > expiry.next_check:
             expiry.expire(self.intent, self.n_intent, t)
@@ -181,6 +194,8 @@ class NeuralStrategy(Strategy):
     def features(self, c: int, t: float, inv_imax: float) -> np.ndarray:
         """(N, 2) inputs ``[I/max I, D(c,·)/δ]`` for every vertex."""
         idle = self.belief.as_array(t) * inv_imax
+        if self._scale_array is not None:
+            idle *= self._scale_array
         dist = self.graph.paths.row(c) * self.inv_delta
         if self._changed_map:
             dist = np.where(np.isfinite(dist), dist, 0.0)

@@ -61,7 +61,8 @@ class SEBS(SharedIdleness):
         nbrs = self.graph.adjacency[c]
         if len(nbrs) == 1:
             return nbrs[0]
-        post = self.rule.posteriors(self.belief.last, nbrs, self.rule.denominators[c], t)
+        post = self.rule.posteriors(self.belief.last, nbrs, self.rule.denominators[c], t,
+                                    self.weight_scale)
         cnt, fac = self.n_intent, self.factors
         for i, w in enumerate(nbrs):
             k = cnt[w]

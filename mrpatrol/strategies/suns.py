@@ -32,6 +32,14 @@ class SUNS(NeuralStrategy):
         last, k = self.belief.last, self.inv_delta
         f1, f2, combine = self.net.self_term, self.net.edge_term, self.net.combine
         out = []
+        sc = self.weight_scale
+        if sc is not None:  # priorities: weighted idleness inputs
+            for i, d_i, ring in self.views.two_hop(c):
+                m = 0.0
+                for j, d_j, e in ring:
+                    m += f2((t - last[j]) * inv_imax * sc[j], d_j * k, e)
+                out.append(combine(f1((t - last[i]) * inv_imax * sc[i], d_i * k), m))
+            return out
         for i, d_i, ring in self.views.two_hop(c):
             m = 0.0
             for j, d_j, e in ring:

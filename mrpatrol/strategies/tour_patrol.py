@@ -4,9 +4,14 @@ A subclass supplies :meth:`TourPatrol.plan`: the tour, the index at which the ro
 joins it and, for timetabled patrols, the time at which it must be at that vertex.
 The robot then goes to the join vertex, waits there if it is early, and walks the tour
 for ever. On a timetable every later tour vertex has a due time (the join time plus the
-walking distance over the robot's nominal speed); a robot that arrives early — only
-possible with speed noise — waits until its vertex is due, so robots sharing one tour
-keep their spacing. A late robot cannot catch up and simply walks on.
+walking distance over the timetable's speed :attr:`TourPatrol.pace`, the robot's nominal
+speed unless a subclass says otherwise); a robot that arrives early — with speed noise, or
+a fast robot of a mixed team on a shared timetable — waits until its vertex is due, so
+robots sharing one tour keep their spacing. A late robot cannot catch up and simply walks on.
+
+With priorities (docs/priorities.md) a subclass walks :meth:`TourPatrol.weighted` tours:
+heavy vertices appear proportionally more often per cycle, evenly spaced, and the tour's
+order repeats them (``Tour.index`` gives the first copy).
 
 **Open world** (docs/strategies-planning.md, "Open world"). An offline plan is only as good
 as the robot's picture of the team and the map, and a robot learns about the team only
@@ -54,6 +59,22 @@ class TourPatrol(Strategy):
         self.stale = False
         #: number of plans made (1 in a static run)
         self.n_plans = 0
+        #: the timetable's speed (m/s): the robot's own, or (CGG) the team's slowest
+        self.pace = self.speed
+
+    def bind(self, context: Any) -> None:
+        super().bind(context)
+        self.pace = self.speed
+
+    def weighted(self, tour: Tour) -> Tour:
+        """``tour`` with heavy vertices repeated, evenly spaced (priorities, docs/priorities.md,
+        :func:`~mrpatrol.strategies.weighted_tours.weighted_tour`); unchanged without them."""
+        w = self.priorities
+        if w is None or len(tour) < 2:
+            return tour
+        from mrpatrol.strategies.weighted_tours import weighted_tour
+
+        return weighted_tour(self.graph, tour, w).tour
 
     def plan(self, start: int, t: float) -> tuple[Tour, int, float | None]:
         """(tour, join index, due time at the join vertex or None for no timetable), for a
@@ -89,7 +110,7 @@ class TourPatrol(Strategy):
         j = self.index
         self.index = (j + 1) % len(tour)
         if self.due is not None:
-            self.due += tour.legs[j] / self.speed
+            self.due += tour.legs[j] / self.pace
         return tour.order[self.index], []
 
     def on_message(self, msg: Message, t: float) -> list[Message] | None:

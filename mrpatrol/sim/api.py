@@ -14,10 +14,10 @@ from mrpatrol import metrics
 from mrpatrol.errors import ConfigError
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.graph.poses import starts_from_poses
-from mrpatrol.graph.spec import resolve_map
-from mrpatrol.sim import budget
 from mrpatrol.graph.priorities import Priorities, resolve_run
+from mrpatrol.graph.spec import resolve_map
 from mrpatrol.metrics import weighted
+from mrpatrol.sim import budget
 from mrpatrol.sim.engine import Engine, random_starts
 from mrpatrol.sim.events import prepare_events
 from mrpatrol.sim.scenario import Scenario

@@ -34,6 +34,7 @@ from mrpatrol.adversary.baselines import BASELINES
 from mrpatrol.adversary.features import Features, detect_stalls, vertex_features
 from mrpatrol.adversary.ia import IntelligentAdversary
 from mrpatrol.adversary.stats import block_bootstrap_interval
+from mrpatrol.adversary.weighted import priority_loss, trace_weights
 from mrpatrol.adversary.windows import Segment
 from mrpatrol.errors import ConfigError, MrpatrolError
 from mrpatrol.io.atomic import atomic_path
@@ -253,10 +254,12 @@ def evaluate_group(runs: list[RunRecord], adversary: str = "ia",
     stall_s = float(params.pop("stall_s", 300.0))
     runs = sorted(runs, key=lambda r: r.run)
     stalls = [0] * len(runs)
+    weights: list[Any] = [None] * len(runs)  # vertex priorities (#13), for the expected loss
     if features is None:
         features = []
         for i, r in enumerate(runs):
             trace = Trace.load(r.trace_dir)
+            weights[i] = trace_weights(trace)
             st = detect_stalls(trace, stall_s)
             if st:
                 warnings.warn(f"{r.trace_dir}: no visit anywhere for > {stall_s:g} s in {len(st)} "
@@ -286,7 +289,8 @@ def evaluate_group(runs: list[RunRecord], adversary: str = "ia",
                 "cond_success": summary["cond_success"], "n_windows": summary["n_windows"],
                 "n_dropped": summary["n_dropped"], "mode": getattr(adv, "mode", None),
                 "split": split_used, "n_train_runs": len(train) if split_used == "runs" else 0,
-                "stalls": stalls[i], "group": r.group, **r.info,
+                "stalls": stalls[i], "group": r.group, **priority_loss(outcomes, weights[i]),
+                **r.info,
             })
     return rows
 

@@ -214,6 +214,20 @@ def cli_events(event: list[str] | None, events_file: Path | None) -> list:
     return out
 
 
+def _priority_rows(rec: dict) -> list[tuple[str, str]]:
+    """The weighted metrics and deadline compliance of a run with priorities (#13)."""
+    if rec.get("weighted_mean_idleness") is None:
+        return []
+    rows = [("weighted mean idleness", f"{rec['weighted_mean_idleness']:.2f} s"),
+            ("weighted mean-max idleness", f"{rec['weighted_mean_max_idleness']:.2f} s"),
+            ("worst weighted idleness", f"{rec['worst_weighted_idleness']:.2f} weighted s")]
+    if rec.get("n_deadlines"):
+        rows += [("deadline compliance (mean)", f"{rec['compliance_mean']:.1%}"),
+                 ("deadline compliance (worst)",
+                  f"{rec['compliance_worst']:.1%} (vertex {rec['compliance_worst_vertex']})")]
+    return rows
+
+
 def _print_table(scenario: Scenario, map_name: str, rec: dict, out: Path | None) -> None:
     title = (f"{scenario.strategy.upper()} · {scenario.n_agents} robots · {map_name} · "
              f"{scenario.duration:g} s")
@@ -226,6 +240,7 @@ def _print_table(scenario: Scenario, map_name: str, rec: dict, out: Path | None)
         ("worst idleness", f"{rec['worst_idleness']:.2f} s"),
         ("interval mean (patrolling_sim)", f"{rec['interval_mean_idleness']:.2f} s"),
         ("visits", f"{rec['n_visits']:,}"),
+        *_priority_rows(rec),
         ("first full coverage", f"{rec['first_cover_time']:.1f} s"),
         ("messages sent / delivered", f"{rec['messages_sent']:,} / {rec['messages_delivered']:,}"),
         ("start vertices", ",".join(map(str, rec["starts"] or []))),

@@ -5,6 +5,11 @@
   CBLS, SUNS, MNS (600 runs).
 * ``paper-comm``: the same maps and teams × message loss 0, .25, .5, .75, .8, .9, 1.0 ×
   5 runs (the same five start sets) × 1 h × SEBS, SUNS, MNS (2,520 runs).
+* ``priorities`` (issue 13): the same maps × teams 2–12 × 3 runs × 2 h × 13 strategies, each
+  with and without ``use_priorities``; 10 % of the vertices (drawn from each run's seed) at
+  weight 5 (1,560 runs).
+* ``mixed`` (issue 13): the same maps, teams and strategies, homogeneous (1 m/s) against
+  ``speed: mixed`` (the last half of the team at 0.5 m/s) (1,560 runs).
 
 The maps are looked up by name in ``maps_dir``: ``--maps-dir``, else the first directory
 of :func:`mrpatrol.graph.spec.map_search_dirs` holding them all (``$MRPATROL_MAPS``, then
@@ -25,6 +30,10 @@ PAPER_MAPS = ("grid", "example", "cumberland", "DIAG_floor1")
 PAPER_TEAMS = (1, 2, 4, 6, 8, 12)
 PAPER_LOSS = (0.0, 0.25, 0.5, 0.75, 0.8, 0.9, 1.0)
 NEURAL = ("suns", "mns")
+#: the priorities / mixed presets (#13): every strategy but the random walk, teams 2–12
+PRIORITY_STRATEGIES = ("cr", "hcr", "hpcc", "er", "gbs", "sebs", "cbls", "dtag", "dtap", "cgg", "msp",
+                       "suns", "mns")
+PRIORITY_TEAMS = (2, 4, 6, 8, 12)
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper-main": {
@@ -36,6 +45,22 @@ PRESETS: dict[str, dict[str, Any]] = {
         "name": "paper-comm: idleness under message loss (Ward et al. 2024)",
         "strategies": ["sebs", "suns", "mns"],
         "starts": "initial_poses", "runs": 5, "duration": 3600, "loss": list(PAPER_LOSS),
+    },
+    # priorities and mixed teams (#13, docs/priorities.md)
+    "priorities": {
+        "name": "priorities: 10 % of the vertices at weight 5 (seeded), every strategy with and "
+                "without use_priorities",
+        "strategies": [entry for s in PRIORITY_STRATEGIES
+                       for entry in (s, {"name": s, "label": f"{s}-noprio",
+                                         "params": {"use_priorities": False}})],
+        "agents": list(PRIORITY_TEAMS), "runs": 3, "duration": 7200, "loss": [0.0],
+        "priorities": [{"select": {"fraction": 0.1, "weight": 5}}],
+    },
+    "mixed": {
+        "name": "mixed: homogeneous teams against half the team at half speed",
+        "strategies": list(PRIORITY_STRATEGIES),
+        "agents": list(PRIORITY_TEAMS), "runs": 3, "duration": 7200, "loss": [0.0],
+        "speed": [1.0, "mixed"],
     },
 }
 
@@ -61,11 +86,11 @@ def preset_spec(name: str, weights: dict[str, str | Path] | None = None,
     weights = {k.lower(): v for k, v in (weights or {}).items()}
     strategies = []
     for s in base["strategies"]:
-        entry: dict[str, Any] = {"name": s}
-        if s in weights:
-            entry["weights"] = str(Path(weights[s]).resolve())
+        entry: dict[str, Any] = dict(s) if isinstance(s, dict) else {"name": s}
+        if entry["name"] in weights:
+            entry["weights"] = str(Path(weights[entry["name"]]).resolve())
         strategies.append(entry)
     data = {**base, "strategies": strategies, "maps": list(PAPER_MAPS),
-            "agents": list(PAPER_TEAMS), "seed": seed, "preset": name,
+            "agents": list(base.get("agents", PAPER_TEAMS)), "seed": seed, "preset": name,
             "maps_dir": str(find_maps_dir(maps_dir))}
     return parse_spec(data, base_dir=Path.cwd(), source=f"preset {name}")

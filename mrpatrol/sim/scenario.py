@@ -330,7 +330,7 @@ def _one_speed(v: Any) -> Any:
 def _priority_spec(value: Any, what: str) -> Any:
     """Check a priorities spec where it enters: a file is read and validated, a mapping
     validated (vertex ids are checked against the map when the run starts)."""
-    value = _plain(value)
+    value = _inline_mapping(_plain(value), what)
     if value is None:
         return None
     from mrpatrol.graph.priorities import load_priority_file, parse_priorities
@@ -348,6 +348,21 @@ def _priority_spec(value: Any, what: str) -> Any:
     return value
 
 
+def _inline_mapping(value: Any, what: str) -> Any:
+    """CLI text ``{12: 5, 40: 5}`` (a YAML flow mapping) → the mapping; other values unchanged."""
+    if not (isinstance(value, str) and value.strip().startswith("{")):
+        return value
+    import yaml
+
+    try:
+        out = yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise ValueError(f"{value!r:.60} is not a mapping (e.g. '{{12: 5, 40: 5}}' or a file)") from None
+    if not isinstance(out, dict):
+        raise ValueError(f"{value!r:.60} is not a mapping (e.g. '{{12: 5, 40: 5}}' or a file)")
+    return out
+
+
 def _deadline_spec(value: Any) -> Any:
     """Deadlines: a number (every vertex), a file or a mapping ``{vertex: seconds}``."""
     value = _plain(value)
@@ -361,6 +376,7 @@ def _deadline_spec(value: Any) -> Any:
             return _one_speed(float(parse_duration(text)))
         except ValueError:
             pass
+    value = _inline_mapping(value, "deadlines")
     if value is None:
         return None
     from mrpatrol.graph.priorities import deadline_spec

@@ -60,7 +60,7 @@ def test_weighted_metrics_of_streamed_and_matrix_paths_agree_with_weights_one() 
 # ------------------------------------------------------------------ priority-aware strategies
 @pytest.mark.parametrize("strategy", PRIORITY_STRATEGIES)
 def test_a_heavy_vertex_on_a_cycle_is_visited_more_often(strategy) -> None:
-    heavy = 5
+    heavy = 3  # inside one of MSP's two parts (its end is visited once per cycle whatever the tour)
     with_p = run(strategy, priorities={heavy: 30})
     without = run(strategy, priorities={heavy: 30}, use_priorities=False)
     n_with = int(np.sum(with_p.trace.visit_vertex == heavy))

@@ -79,8 +79,9 @@ class CyclicTour(TourPatrol):
         self.pace = min((self.speed, *team))
 
     def plan(self, start: int, t: float) -> tuple[Tour, int, float | None]:
-        tour = self.weighted(reachable_tour(self.graph, start, self.params.tsp_runs))
         rank, k = self.team_position()
+        shared = 1 if self.params.spacing == "start" else k
+        tour = self.weighted(reachable_tour(self.graph, start, self.params.tsp_runs), shared)
         if self.params.spacing == "start" or k == 1 or len(tour) == 1 or tour.length <= 0:
             return tour, tour.index(start), None
         row = self.graph.paths.row(start)

@@ -9,9 +9,10 @@ the graph alone (cached per graph and k); robot i takes part i (parts ordered by
 smallest vertex id; with more robots than vertices, parts are shared round-robin).
 
 Priorities (docs/priorities.md): each part's tour repeats its heavy vertices, evenly
-spaced (:mod:`mrpatrol.strategies.weighted_tours`). Mixed teams: the parts are dealt by
-speed, the longest tour to the fastest robot (:func:`by_speed`); the partition itself is
-still balanced by length, not by speed.
+spaced, where that lowers the part's worst weighted gap
+(:func:`~mrpatrol.strategies.weighted_tours.best_weighted_tour`). Mixed teams (the initial
+team, robot ids 0..k−1): part i is sized for robot i's speed, balancing cycle *time*
+(``balanced_tours(..., capacities=speeds)``).
 
 Where patrolling_sim expects a robot to start on its route's first vertex (and sends it
 straight to the next one otherwise, §7 quirk), here a robot first walks to the vertex of
@@ -51,11 +52,11 @@ class MSP(TourPatrol):
         row = self.graph.paths.row(start)
         if np.isfinite(row).all():
             rank, k = self.team_position()
-            tours = balanced_tours(self.graph, k, tsp_runs=p.tsp_runs, refine=p.refine,
-                                   max_moves=p.max_moves)
             team = self.context.team_speeds
-            if team and len(team) == k == len(tours) and self.roster.team() == list(range(k)):
-                tours = by_speed(tours, team)
+            mixed = (bool(team) and len(team) == k and self.roster.team() == list(range(k))
+                     and any(s != team[0] for s in team))
+            tours = balanced_tours(self.graph, k, tsp_runs=p.tsp_runs, refine=p.refine,
+                                   max_moves=p.max_moves, capacities=list(team) if mixed else None)
             tour = tours[rank % len(tours)]
         else:  # a closure cut the map: cycle the whole reachable component
             tour = reachable_tour(self.graph, start, p.tsp_runs)
@@ -63,16 +64,3 @@ class MSP(TourPatrol):
         dists = [float(row[v]) for v in tour.order]
         return tour, dists.index(min(dists)), None
 
-
-def by_speed(tours: list[Tour], speeds: tuple[float, ...]) -> list[Tour]:
-    """The part tours re-dealt for a mixed team: the longest tour to the fastest robot (ids
-    break ties), so each robot's cycle time ``length / speed`` is balanced as far as the
-    partition allows. A homogeneous team keeps the order (part i for robot i)."""
-    if all(s == speeds[0] for s in speeds):
-        return tours
-    robots = sorted(range(len(speeds)), key=lambda r: (-speeds[r], r))
-    parts = sorted(range(len(tours)), key=lambda i: (-tours[i].length, i))
-    out = list(tours)
-    for r, i in zip(robots, parts, strict=True):
-        out[r] = tours[i]
-    return out

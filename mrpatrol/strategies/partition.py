@@ -17,6 +17,10 @@ team is only as good as its longest tour. Two stages:
    the cheapest place, both real tours — and checked with LKH; parts stay connected and
    non-empty. It stops when no move helps or after ``max_moves``.
 
+Mixed teams: with per-part capacities (the robots' speeds) both stages balance cycle *time*,
+``length / speed`` — METIS gets the speeds as target part weights, the refinement moves
+vertices out of the part with the longest cycle time.
+
 Tours are TSP tours on the metric closure (:mod:`mrpatrol.strategies.tours`), so a
 robot may cut through a neighbouring part on its way between two of its own vertices.
 """
@@ -100,11 +104,12 @@ def base_vertex_weights(graph: PatrolGraph) -> np.ndarray:
     return half / float(graph.lengths.mean())
 
 
-def metis_parts(graph: PatrolGraph, k: int, weights: np.ndarray, *, ufactor: int = 30
-                ) -> list[set[int]]:
+def metis_parts(graph: PatrolGraph, k: int, weights: np.ndarray, *, ufactor: int = 30,
+                targets: list[float] | None = None) -> list[set[int]]:
     """One contiguous k-way METIS partition (some parts may come back empty on tiny graphs).
 
-    ``weights`` are relative vertex weights (scaled to integers here). METIS is not
+    ``weights`` are relative vertex weights (scaled to integers here); ``targets`` the
+    parts' shares of the total weight (default equal; mixed teams). METIS is not
     asked what it cannot do: one part is the whole graph, and with at least as many
     parts as vertices each vertex is a part (the rest empty).
     """
@@ -122,7 +127,8 @@ def metis_parts(graph: PatrolGraph, k: int, weights: np.ndarray, *, ufactor: int
     opts = pymetis.Options(contig=1, ufactor=ufactor, seed=0)
     adj = pymetis.CSRAdjacency(adj_starts=graph.indptr.tolist(), adjacent=graph.indices.tolist())
     with quiet_c_output():  # METIS prints "***Cannot bisect ..." on tiny sub-problems
-        res = pymetis.part_graph(k, adj, vweights=vweights, eweights=eweights, options=opts)
+        res = pymetis.part_graph(k, adj, vweights=vweights, eweights=eweights, options=opts,
+                                 tpwgts=targets)
     parts: list[set[int]] = [set() for _ in range(k)]
     for v, p in enumerate(res.vertex_part):
         parts[p].add(v)
@@ -132,9 +138,12 @@ def metis_parts(graph: PatrolGraph, k: int, weights: np.ndarray, *, ufactor: int
 class _Balancer:
     """Holds parts with their tours and improves the (longest, total) tour length."""
 
-    def __init__(self, graph: PatrolGraph, runs: int) -> None:
+    def __init__(self, graph: PatrolGraph, runs: int, capacities: list[float] | None = None) -> None:
         self.graph = graph
         self.runs = runs
+        #: each part's capacity (its robot's speed; None: all equal): the objective is the
+        #: longest cycle *time*, length / capacity
+        self.cap = capacities
         self.dist = graph.paths.distance
         self.adj = graph.adjacency
         self._memo: dict[frozenset[int], tuple[list[int], float]] = {}
@@ -148,7 +157,13 @@ class _Balancer:
         return hit
 
     def objective(self, lengths: list[float]) -> Objective:
-        return max(lengths), sum(lengths)
+        if self.cap is None:
+            return max(lengths), sum(lengths)
+        return max(ln / c for ln, c in zip(lengths, self.cap, strict=True)), sum(lengths)
+
+    def load(self, lengths: list[float]) -> list[float]:
+        """Each part's cycle time (length / capacity; the length with equal capacities)."""
+        return lengths if self.cap is None else [ln / c for ln, c in zip(lengths, self.cap, strict=True)]
 
     def repair(self, parts: list[set[int]]) -> list[set[int]]:
         """Fill empty parts with a vertex from the largest part that stays connected."""
@@ -170,7 +185,9 @@ class _Balancer:
         best: tuple[Objective, list[set[int]]] | None = None
         seen: set[frozenset[frozenset[int]]] = set()
         for _ in range(max(1, rounds)):
-            parts = self.repair(make_contiguous(metis_parts(self.graph, k, weights), self.adj))
+            targets = None if self.cap is None else [c / sum(self.cap) for c in self.cap]
+            parts = self.repair(make_contiguous(metis_parts(self.graph, k, weights, targets=targets),
+                                                self.adj))
             key = frozenset(frozenset(p) for p in parts)
             if key in seen:  # the weights have settled on a partition already tried
                 break
@@ -179,11 +196,12 @@ class _Balancer:
             obj = self.objective(lengths)
             if best is None or obj < best[0]:
                 best = (obj, parts)
-            mean = sum(lengths) / len(lengths)
+            loads = self.load(lengths)
+            mean = sum(loads) / len(loads)
             if mean <= 0:
                 break
             weights = weights.copy()
-            for p, ln in zip(parts, lengths, strict=True):
+            for p, ln in zip(parts, loads, strict=True):
                 idx = list(p)
                 weights[idx] *= min(2.0, max(0.5, math.sqrt(ln / mean)))
         assert best is not None
@@ -227,7 +245,8 @@ class _Balancer:
         lengths = [t[1] for t in tours]
         for _ in range(max_moves):
             current = self.objective(lengths)
-            src = max(range(len(parts)), key=lambda i: (lengths[i], -i))
+            loads = self.load(lengths)
+            src = max(range(len(parts)), key=lambda i: (loads[i], -i))
             ranked = []
             for v, q in self._moves(parts, src):
                 po, pl = self._shortcut(orders[src], v)
@@ -263,20 +282,29 @@ class _Balancer:
 
 
 def balanced_tours(graph: PatrolGraph, k: int, *, tsp_runs: int = 1, reweight_rounds: int = 12,
-                   refine: bool = True, max_moves: int = 500) -> list[Tour]:
+                   refine: bool = True, max_moves: int = 500,
+                   capacities: list[float] | None = None) -> list[Tour]:
     """k part tours (sorted by their smallest vertex), computed once per graph and k.
 
-    With k ≥ the number of vertices every vertex is its own part.
+    With k ≥ the number of vertices every vertex is its own part. With ``capacities`` (one
+    per part, e.g. the robots' speeds of a mixed team; not all equal) the parts are balanced
+    by cycle time ``length / capacity`` and returned in the order of ``capacities``: tour i
+    is sized for capacity i.
     """
-    key = f"msp_tours:{k}:{tsp_runs}:{reweight_rounds}:{refine}:{max_moves}"
+    if capacities is not None and (len(capacities) != k or all(c == capacities[0] for c in capacities)):
+        capacities = None
+    caps = None if capacities is None else [float(c) for c in capacities]
+    key = f"msp_tours:{k}:{tsp_runs}:{reweight_rounds}:{refine}:{max_moves}" + (f":{caps}" if caps else "")
     return graph.cache(key, lambda: _balanced_tours(graph, k, tsp_runs, reweight_rounds, refine,
-                                                    max_moves))
+                                                    max_moves, caps))
 
 
 def _balanced_tours(graph: PatrolGraph, k: int, runs: int, reweight_rounds: int, refine: bool,
-                    max_moves: int) -> list[Tour]:
+                    max_moves: int, capacities: list[float] | None = None) -> list[Tour]:
     n = graph.n_vertices
-    bal = _Balancer(graph, runs)
+    if k >= n:
+        capacities = None
+    bal = _Balancer(graph, runs, capacities)
     if k == 1:
         parts = [set(range(n))]
     elif k >= n:
@@ -288,4 +316,6 @@ def _balanced_tours(graph: PatrolGraph, k: int, runs: int, reweight_rounds: int,
     else:
         orders = [bal.tour(p)[0] for p in parts]
     tours = [Tour.from_order(graph, canonical(o)) for o in orders]
+    if capacities is not None:
+        return tours  # part i for capacity i
     return sorted(tours, key=lambda tr: min(tr.order))

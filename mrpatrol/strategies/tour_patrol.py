@@ -66,15 +66,18 @@ class TourPatrol(Strategy):
         super().bind(context)
         self.pace = self.speed
 
-    def weighted(self, tour: Tour) -> Tour:
-        """``tour`` with heavy vertices repeated, evenly spaced (priorities, docs/priorities.md,
-        :func:`~mrpatrol.strategies.weighted_tours.weighted_tour`); unchanged without them."""
+    def weighted(self, tour: Tour, k: int = 1) -> Tour:
+        """``tour`` with heavy vertices repeated, evenly spaced, for ``k`` robots sharing it
+        (priorities, docs/priorities.md,
+        :func:`~mrpatrol.strategies.weighted_tours.best_weighted_tour`: kept only where it
+        lowers the predicted worst weighted gap); unchanged without priorities."""
         w = self.priorities
         if w is None or len(tour) < 2:
             return tour
-        from mrpatrol.strategies.weighted_tours import weighted_tour
+        from mrpatrol.strategies.weighted_tours import best_weighted_tour
 
-        return weighted_tour(self.graph, tour, w).tour
+        key = f"weighted_tour:{hash(w.tobytes())}:{k}:{tour.order}"
+        return self.graph.cache(key, lambda: best_weighted_tour(self.graph, tour, w, k))
 
     def plan(self, start: int, t: float) -> tuple[Tour, int, float | None]:
         """(tour, join index, due time at the join vertex or None for no timetable), for a

@@ -216,3 +216,150 @@ def max_weighted_gap(graph: PatrolGraph, order: Sequence[int], weights: Sequence
         gaps = np.diff(np.concatenate([ts, [ts[0] + total]]))
         worst = max(worst, float(w[v] * gaps.max()))
     return worst
+
+
+def _walk(graph: PatrolGraph, seq: list[int]) -> tuple[dict[int, list[float]], list[float], float]:
+    """Walking the cyclic ``seq`` along shortest paths: when each vertex is reached, when
+    each stop is left, and the lap length."""
+    reach: dict[int, list[float]] = {}
+    stops: list[float] = []
+    t = 0.0
+    for a, b in zip(seq, seq[1:] + seq[:1], strict=True):
+        stops.append(t)
+        path = [a, *graph.paths.path(a, b)]
+        for u0, u1 in itertools.pairwise(path):
+            t += graph.edge_length(u0, u1)
+            reach.setdefault(u1, []).append(t)
+    return reach, stops, t
+
+
+def _worst_gap(reach: dict[int, list[float]], lap: float, w: np.ndarray, k: int
+               ) -> tuple[float, int, float, float]:
+    """(max_v w_v·gap_v, that vertex, the start and end of its largest gap) for k robots."""
+    shifts = np.arange(k) * (lap / k)
+    worst, arg, lo, hi = 0.0, -1, 0.0, 0.0
+    for v, ts in reach.items():
+        pts = np.unique(np.mod(np.add.outer(np.asarray(ts), shifts).ravel(), lap))
+        ends = np.concatenate([pts[1:], [pts[0] + lap]])
+        gaps = ends - pts
+        j = int(np.argmax(gaps))
+        val = float(w[v] * gaps[j])
+        if val > worst:
+            worst, arg, lo, hi = val, v, float(pts[j]), float(ends[j])
+    return worst, arg, lo, hi
+
+
+def team_weighted_means(graph: PatrolGraph, order: Sequence[int],
+                        weights: Sequence[float] | np.ndarray, k: int = 1) -> float:
+    """The steady-state weighted mean idleness (metres at unit speed) of ``k`` robots evenly
+    spaced on the cyclic walk ``order``: ``Σ_v w_v · Σ gap² / (2L) / Σ_v w_v`` over the
+    vertices it reaches (a vertex's time-average idleness is ``Σ gap² / 2L``)."""
+    seq = [int(v) for v in order]
+    if len(seq) < 2:
+        return 0.0
+    reach, _, lap = _walk(graph, seq)
+    if lap <= 0:
+        return 0.0
+    w = np.asarray(weights, np.float64)
+    shifts = np.arange(k) * (lap / k)
+    num = den = 0.0
+    for v, ts in reach.items():
+        pts = np.unique(np.mod(np.add.outer(np.asarray(ts), shifts).ravel(), lap))
+        gaps = np.diff(np.concatenate([pts, [pts[0] + lap]]))
+        num += w[v] * float(np.dot(gaps, gaps)) / (2.0 * lap)
+        den += w[v]
+    return num / den if den else 0.0
+
+
+def team_weighted_gap(graph: PatrolGraph, order: Sequence[int], weights: Sequence[float] | np.ndarray,
+                      k: int = 1) -> float:
+    """``max_v w_v · gap_v`` (metres) over the vertices the cyclic walk ``order`` reaches, when
+    ``k`` robots walk it evenly spaced (``L/k`` apart) — CGG's steady state; ``k = 1`` is one
+    robot on its own tour (MSP). Vertices passed on the way count as reached.
+
+    Examples
+    --------
+    >>> import mrpatrol
+    >>> g = mrpatrol.generators.cycle(4, 1.0)
+    >>> team_weighted_gap(g, [0, 1, 2, 3], [1, 1, 1, 1]), team_weighted_gap(g, [0, 1, 2, 3], [1] * 4, k=2)
+    (4.0, 2.0)
+    """
+    if not (isinstance(k, int) and k >= 1):
+        raise ConfigError(f"weighted tour: k must be an integer ≥ 1, got {k!r}")
+    seq = [int(v) for v in order]
+    if len(seq) < 2:
+        return 0.0
+    reach, _, lap = _walk(graph, seq)
+    if lap <= 0:
+        return 0.0
+    return _worst_gap(reach, lap, np.asarray(weights, np.float64), k)[0]
+
+
+def split_gaps(graph: PatrolGraph, base: Sequence[int], weights: Sequence[float] | np.ndarray,
+               k: int = 1, max_insertions: int | None = None) -> list[int]:
+    """Greedy gap splitting: while it lowers :func:`team_weighted_gap`, insert a copy of the
+    vertex with the worst weighted gap into the middle of that gap (a detour after the stop
+    nearest before the gap's midpoint, or the stop after it). Complements
+    :func:`weighted_order`, which spaces copies by tour stops only and can miss the gap a
+    vertex passed on the way leaves (e.g. on a back-and-forth tour).
+    """
+    w = np.asarray(weights, np.float64)
+    order = [int(v) for v in base]
+    if len(order) < 2:
+        return order
+    limit = 2 * len(order) if max_insertions is None else max_insertions
+    reach, stops, lap = _walk(graph, order)
+    worst, v, lo, hi = _worst_gap(reach, lap, w, k)
+    for _ in range(limit):
+        if v < 0 or lap <= 0:
+            break
+        mid = ((lo + hi) / 2.0) % lap
+        j = int(np.searchsorted(np.asarray(stops), mid, side="right")) - 1
+        improved = False
+        for jj in (j % len(order), (j + 1) % len(order), (j - 1) % len(order)):
+            if order[jj] == v or order[(jj + 1) % len(order)] == v:
+                continue
+            trial = order[:jj + 1] + [v] + order[jj + 1:]
+            r2, s2, lap2 = _walk(graph, trial)
+            res = _worst_gap(r2, lap2, w, k)
+            if res[0] < worst * (1 - 1e-9):
+                order, reach, stops, lap = trial, r2, s2, lap2
+                worst, v, lo, hi = res
+                improved = True
+                break
+        if not improved:
+            break
+    return order
+
+
+#: caps on the copies per vertex tried by :func:`best_weighted_tour` (1 = the base tour)
+CAPS = (1, 2, 3, 4, 6, MAX_REPEATS)
+
+
+def best_weighted_tour(graph: PatrolGraph, base: Tour, weights: Sequence[float] | np.ndarray,
+                       k: int = 1, caps: Sequence[int] = CAPS) -> Tour:
+    """The candidate tour with the lowest :func:`team_weighted_gap` for ``k`` evenly spaced
+    robots (equal gaps: the lowest :func:`team_weighted_means`): the base tour,
+    :func:`weighted_tour` for each cap on the copies, and :func:`split_gaps`.
+
+    Plan, then check: repeating a vertex costs detours that lengthen every vertex's period,
+    and with several robots on one tour the copies interleave with the robots' spacing, so
+    the heuristic's tour is kept only where the predicted worst weighted gap improves (ties:
+    the lower cap). Deterministic, so every robot of a team picks the same tour.
+    """
+    w = np.asarray(weights, np.float64)
+
+    def score(t: Tour) -> tuple[float, float]:
+        return team_weighted_gap(graph, t.order, w, k), team_weighted_means(graph, t.order, w, k)
+
+    best, (best_gap, best_mean) = base, score(base)
+    top = int(multiplicities(w[list(set(base.order))]).max()) if len(base) else 1
+    cands = [weighted_tour(graph, base, w, cap).tour for cap in sorted(set(caps))
+             if 1 < cap <= max(top, 1)]
+    cands.append(Tour.from_order(graph, split_gaps(graph, base.order, w, k)))
+    for cand in cands:
+        gap, mean = score(cand)
+        tie = abs(gap - best_gap) <= 1e-9 * max(1.0, best_gap)
+        if (gap < best_gap and not tie) or (tie and mean < best_mean * (1 - 1e-9)):
+            best, best_gap, best_mean = cand, gap, mean
+    return best

@@ -319,7 +319,7 @@ def split_gaps(graph: PatrolGraph, base: Sequence[int], weights: Sequence[float]
         for jj in (j % len(order), (j + 1) % len(order), (j - 1) % len(order)):
             if order[jj] == v or order[(jj + 1) % len(order)] == v:
                 continue
-            trial = order[:jj + 1] + [v] + order[jj + 1:]
+            trial = [*order[:jj + 1], v, *order[jj + 1:]]
             r2, s2, lap2 = _walk(graph, trial)
             res = _worst_gap(r2, lap2, w, k)
             if res[0] < worst * (1 - 1e-9):

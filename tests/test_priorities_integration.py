@@ -236,3 +236,15 @@ def test_expected_loss_weights_success_by_priority() -> None:
     assert loss["expected_loss"] == 2.0
     assert np.isnan(priority_loss(out, None)["weighted_q"])
     assert np.isnan(priority_loss(Outcomes(out.success, out.attacked, False), np.ones(3))["expected_loss"])
+
+
+def test_analyses_accept_a_mixed_team_trace(tmp_path) -> None:
+    from mrpatrol.adversary.features import vertex_features
+    from mrpatrol.learn.session import PatrolSession
+
+    trace = mrpatrol.simulate(CYCLE, "cr", n_agents=2, duration=600, speed=[1.0, 0.5],
+                              priorities={3: 4}).trace
+    f = vertex_features(trace)
+    assert f.meta["speed"] == 0.75
+    with pytest.raises(ConfigError, match="per-robot speeds"):
+        PatrolSession(CYCLE, 2, speed=[1.0, 0.5])

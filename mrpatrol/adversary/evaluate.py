@@ -99,6 +99,8 @@ def run_record(path: Path) -> RunRecord:
         sc = Trace.load(trace_dir).scenario
     map_name = summary.get("map_name") or Path(str(sc.get("map", "?"))).stem
     info = {k: sc.get(k) for k in ("loss", "duration", "speed", "seed")}
+    if isinstance(info["speed"], list):  # a mixed team: text, as in a sweep's result rows
+        info["speed"] = json.dumps(info["speed"])
     info["params"] = json.dumps(sc.get("params", {}), sort_keys=True)
     info["scenario_id"] = summary.get("scenario_id")
     return RunRecord(trace_dir, str(sc.get("strategy", "?")), str(map_name),

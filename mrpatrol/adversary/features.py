@@ -26,6 +26,7 @@ import numpy as np
 from mrpatrol.adversary.location import AgentLocations, locate_agents
 from mrpatrol.errors import ConfigError, MrpatrolError
 from mrpatrol.metrics import idleness_matrix
+from mrpatrol.sim.speeds import nominal_speed
 from mrpatrol.sim.trace import Trace
 
 FEATURE_NAMES = ("idleness", "distance", "velocity")
@@ -120,7 +121,7 @@ def vertex_features(
         duration=float(trace.duration), start=warmup_start(trace, warmup),
         meta={"map": trace.graph.name, "n_agents": trace.n_agents, "d_min": d_min,
               "distance_unit": distance_unit, "velocity": velocity,
-              "speed": float(trace.scenario.get("speed", 1.0) or 1.0)},
+              "speed": nominal_speed(trace.scenario.get("speed"))},  # a mixed team: its mean
     )
 
 

@@ -60,6 +60,9 @@ class PatrolSession:
         self.graph = graph
         self.n_agents = n_agents
         speed = sc.speed
+        if isinstance(speed, list):
+            raise ConfigError("PatrolSession: per-robot speeds (mixed teams) are not supported by "
+                              "the learning sessions; give one speed")
         self.speed = float(speed)
         self.duration = float(duration if duration is not None
                               else default_duration(graph, n_agents, speed))

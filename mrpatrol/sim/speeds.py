@@ -166,3 +166,19 @@ def mixed_team(n_agents: int, slow_fraction: float = 0.5, slow_factor: float = 0
     slow = _one_speed(slow_factor * fast, "mixed team slow speed")
     k = math.floor(slow_fraction * n_agents + 1e-9)
     return [fast] * (n_agents - k) + [slow] * k
+
+
+def nominal_speed(speed: Any) -> float:
+    """One number for a speed as a Scenario or Trace records it: the number, or a mixed
+    team's mean speed (for analyses that assume one speed, e.g. the adversary's travel times).
+
+    Examples
+    --------
+    >>> nominal_speed(0.8), nominal_speed([1.0, 0.5]), nominal_speed(None)
+    (0.8, 0.75, 1.0)
+    """
+    if speed is None:
+        return DEFAULT_SPEED
+    if isinstance(speed, list | tuple):
+        return sum(float(s) for s in speed) / len(speed) if speed else DEFAULT_SPEED
+    return float(speed) or DEFAULT_SPEED

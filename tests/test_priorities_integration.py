@@ -7,6 +7,8 @@ import json
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 import mrpatrol
@@ -248,3 +250,40 @@ def test_analyses_accept_a_mixed_team_trace(tmp_path) -> None:
     assert f.meta["speed"] == 0.75
     with pytest.raises(ConfigError, match="per-robot speeds"):
         PatrolSession(CYCLE, 2, speed=[1.0, 0.5])
+
+
+def test_a_joined_robot_of_a_mixed_team_moves_at_join_speed() -> None:
+    res = mrpatrol.simulate("cycle:10:5", "cr", n_agents=2, duration=300, speed=[1.0, 0.5],
+                            join_speed=2.0, events=[{"kind": "join", "at": 100, "vertex": 3}])
+    tr = res.trace
+    assert tr.speeds.tolist() == [1.0, 0.5, 2.0]
+    legs = tr.leg_end[tr.leg_agent == 2] - tr.leg_start[tr.leg_agent == 2]
+    assert len(legs) and np.allclose(legs, 2.5), f"joined robot's legs: {np.unique(legs)}"
+
+
+_speed = st.floats(min_value=0.01, max_value=100, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(_speed, min_size=1, max_size=8))
+def test_speed_lists_round_trip_through_the_cli_text(speeds) -> None:
+    n = len(speeds)
+    text = ",".join(repr(s) for s in speeds)
+    a, b = Scenario(n_agents=n, speed=speeds), Scenario(n_agents=n, speed=text)
+    assert a.speed == b.speed
+    if all(s == speeds[0] for s in speeds):
+        assert a.speed == speeds[0], "a uniform list must be the number"
+    else:
+        assert a.speed == speeds
+    assert Scenario.model_validate_json(a.model_dump_json()).scenario_id() == a.scenario_id()
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.dictionaries(st.integers(0, 11), st.floats(0.1, 50, allow_nan=False), min_size=1, max_size=5))
+def test_priority_mappings_are_validated_and_recorded(prio) -> None:
+    sc = Scenario(map="cycle:12:10", n_agents=1, duration=60, strategy="cr", priorities=prio)
+    from mrpatrol.sim.api import run_priorities
+
+    w = run_priorities(CYCLE, sc).weights
+    assert all(w[v] == float(x) for v, x in prio.items())
+    assert np.count_nonzero(w != 1.0) <= len(prio)

@@ -8,6 +8,12 @@ closure (:mod:`mrpatrol.strategies.partition`). Every robot computes the same pl
 the graph alone (cached per graph and k); robot i takes part i (parts ordered by their
 smallest vertex id; with more robots than vertices, parts are shared round-robin).
 
+Priorities (docs/priorities.md): each part's tour repeats its heavy vertices, evenly
+spaced, where that lowers the part's worst weighted gap
+(:func:`~mrpatrol.strategies.weighted_tours.best_weighted_tour`). Mixed teams (the initial
+team, robot ids 0..k−1): part i is sized for robot i's speed, balancing cycle *time*
+(``balanced_tours(..., capacities=speeds)``).
+
 Where patrolling_sim expects a robot to start on its route's first vertex (and sends it
 straight to the next one otherwise, §7 quirk), here a robot first walks to the vertex of
 its tour nearest to its start (lowest tour position on ties) and cycles from there. No
@@ -46,10 +52,15 @@ class MSP(TourPatrol):
         row = self.graph.paths.row(start)
         if np.isfinite(row).all():
             rank, k = self.team_position()
+            team = self.context.team_speeds
+            mixed = (bool(team) and len(team) == k and self.roster.team() == list(range(k))
+                     and any(s != team[0] for s in team))
             tours = balanced_tours(self.graph, k, tsp_runs=p.tsp_runs, refine=p.refine,
-                                   max_moves=p.max_moves)
+                                   max_moves=p.max_moves, capacities=list(team) if mixed else None)
             tour = tours[rank % len(tours)]
         else:  # a closure cut the map: cycle the whole reachable component
             tour = reachable_tour(self.graph, start, p.tsp_runs)
+        tour = self.weighted(tour)
         dists = [float(row[v]) for v in tour.order]
         return tour, dists.index(min(dists)), None
+

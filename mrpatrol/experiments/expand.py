@@ -28,6 +28,7 @@ from mrpatrol.graph.io import load_graph
 from mrpatrol.graph.poses import POSES_FILE, entry_name, read_initial_poses, start_entry
 from mrpatrol.graph.spec import GENERATORS, from_spec, resolve_map
 from mrpatrol.sim.api import resolve_starts
+from mrpatrol.sim.events import TeamTimeline, change_times, prepare_events
 from mrpatrol.sim.scenario import (
     SETTING_FIELDS,
     SWEEP_AXES,
@@ -58,12 +59,22 @@ class PlannedRun:
     strategy: str     # the strategy's label in the spec
     run: int
     starts: str       # "random" or the initial_poses entry used
+    #: the spec's team size this run belongs to (``agents``; the full team with a team plan)
+    team_size: int = 0
+    #: "run", or "baseline" for a fresh-team run made for another run's cost of change
+    role: str = "run"
+    #: the fresh-team run paired with this one (``baseline: fresh_team`` and events)
+    baseline: PlannedRun | None = None
+    #: the samples (a, e] its cost of change compares: the first change and its segment end
+    window: tuple[float, float] | None = None
 
     def row_fields(self) -> dict[str, Any]:
         """The result-store row without metrics: every Scenario field has a column
         (:func:`~mrpatrol.experiments.store.scenario_columns`), plus the sweep's labels."""
         sc = self.scenario
         return {
+            "role": self.role, "team_size": self.team_size or sc.n_agents,
+            "baseline_id": self.baseline.scenario_id if self.baseline is not None else None,
             **scenario_values(sc),
             "scenario_id": self.scenario_id, "setting_id": self.setting_id,
             "map": self.map, "map_name": self.map_name, "map_path": sc.map,
@@ -153,8 +164,22 @@ class Plan:
 
 
 def expand(spec: SweepSpec) -> list[PlannedRun]:
-    """All runs of ``spec`` in a fixed order (map, team, strategy, comm, speed, run)."""
+    """All runs of ``spec`` in a fixed order (map, team, strategy, comm, speed, run);
+    a run's fresh-team baseline, if any, is :attr:`PlannedRun.baseline`, not in the list."""
     return plan(spec).runs
+
+
+def baselines(runs: list[PlannedRun]) -> list[PlannedRun]:
+    """The distinct baseline runs of ``runs`` (in run order), without ids that are runs too."""
+    main = {r.scenario_id for r in runs}
+    seen: set[str] = set()
+    out = []
+    for r in runs:
+        b = r.baseline
+        if b is not None and b.scenario_id not in seen and b.scenario_id not in main:
+            seen.add(b.scenario_id)
+            out.append(b)
+    return out
 
 
 def plan(spec: SweepSpec) -> Plan:
@@ -183,6 +208,7 @@ def _plan(spec: SweepSpec) -> Plan:
         for n in spec.agents:
             starts = [_starts_for(spec, m, n, k, poses, entries, missing) for k in range(spec.runs)]
             checked: set[tuple[Any, ...]] = set()
+            worlds: dict[Any, Any] = {}   # per start set, seed and events: the open-world plan
             for (i, s), axes in itertools.product(enumerate(spec.strategies), combos):
                 for k, (start_label, start_value, poses_file) in enumerate(starts):
                     if start_label is None:
@@ -195,9 +221,7 @@ def _plan(spec: SweepSpec) -> Plan:
                     if key not in checked:   # the start vertices resolve (same for every strategy)
                         _check_starts(m, sc, k)
                         checked.add(key)
-                    canon = sc.canonical()
-                    runs.append(PlannedRun(sc, canonical_id(canon), setting_id(canon, spec.starts),
-                                           m.given, m.graph.name, s.key, k, start_label))
+                    runs.append(_open_world_run(spec, m, sc, k, start_label, s.key, n, worlds))
     if missing and spec.missing_starts == "error":
         shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
         # a misspelt map name (cumberlabd_4_10) keeps the _N_k tail
@@ -208,6 +232,83 @@ def _plan(spec: SweepSpec) -> Plan:
         raise ConfigError(f"starts: initial_poses has no entry {shown}{hint}; set missing_starts: "
                           "random (seeded random starts) or skip (leave those runs out)")
     return Plan(runs, missing)
+
+
+def _planned(sc: Scenario, starts_mode: str, m: _Map, label: str, k: int, start_label: str,
+             n: int, **extra: Any) -> PlannedRun:
+    canon = sc.canonical()
+    return PlannedRun(sc, canonical_id(canon), setting_id(canon, starts_mode), m.given, m.graph.name,
+                      label, k, start_label, team_size=n, **extra)
+
+
+def _open_world_run(spec: SweepSpec, m: _Map, sc: Scenario, k: int, start_label: str, label: str,
+                    n: int, worlds: dict[Any, Any]) -> PlannedRun:
+    """One run of the spec, with its team plan applied and its baseline attached (if asked).
+
+    ``worlds`` caches what every strategy of one start set, seed and event list shares:
+    the team-plan split, the validated concrete events and the baseline's team.
+    """
+    if spec.team_plan is None and not (sc.events and spec.baseline == "fresh_team"):
+        if sc.events:
+            _prepared(spec, m, sc, k, worlds)   # fail up front on a bad event
+        return _planned(sc, spec.starts, m, label, k, start_label, n)
+    key = ("plan", sc.starts if isinstance(sc.starts, str) else tuple(sc.starts or ()), sc.poses_file,
+           sc.seed, tuple(sc.events))
+    if key not in worlds:
+        worlds[key] = _team_split(spec, m, sc, k)
+    split = worlds[key]
+    if split is not None:
+        sc = _scenario(spec, {**sc.model_dump(), "n_agents": len(split[0]), "starts": split[0],
+                              "poses_file": None, "events": [*split[1], *sc.events]})
+    if spec.baseline != "fresh_team" or not sc.events:
+        if sc.events:
+            _prepared(spec, m, sc, k, worlds)
+        return _planned(sc, spec.starts, m, label, k, start_label, n)
+    fresh, window = _prepared(spec, m, sc, k, worlds)
+    base = None
+    if fresh:   # a team that all failed has no fresh team to compare with
+        bsc = _scenario(spec, {**sc.model_dump(), "n_agents": len(fresh), "starts": fresh,
+                               "poses_file": None, "events": []})
+        base = _planned(bsc, spec.starts, m, label, k, start_label, n, role="baseline")
+    return _planned(sc, spec.starts, m, label, k, start_label, n, baseline=base, window=window)
+
+
+def _team_split(spec: SweepSpec, m: _Map, sc: Scenario, k: int) -> tuple[list[int], list[Any]] | None:
+    """(initial starts, join events) of ``spec.team_plan`` for run ``k``, or None without a plan."""
+    from .presets_open_world import reinforce_plan
+
+    plan_ = spec.team_plan
+    if plan_ is None:
+        return None
+    try:
+        full = resolve_starts(m.graph, sc)
+    except MrpatrolError as exc:
+        raise ConfigError(f"starts of map {m.given!r}, {sc.n_agents} robots, run {k}: {exc}") from None
+    return reinforce_plan(full, plan_.join_at, plan_.initial_fraction)
+
+
+def _prepared(spec: SweepSpec, m: _Map, sc: Scenario, k: int,
+              worlds: dict[Any, Any]) -> tuple[list[int], tuple[float, float]]:
+    """Validate the run's events; (the fresh team's starts after the first change, its window)."""
+    key = ("events", tuple(sc.starts) if isinstance(sc.starts, list) else sc.starts, sc.poses_file,
+           sc.n_agents, sc.seed, tuple(sc.events))
+    if key in worlds:
+        return worlds[key]
+    try:
+        concrete = prepare_events(sc.events, m.graph, sc.n_agents, sc.duration, sc.seed)
+    except MrpatrolError as exc:
+        raise ConfigError(f"events of map {m.given!r}, {sc.n_agents} robots, run {k}: {exc}") from None
+    times = change_times(concrete)
+    times = times[times < sc.duration]
+    fresh: list[int] = []
+    window = (float(sc.duration), float(sc.duration))
+    if len(times):
+        a = float(times[0])
+        window = (a, float(times[1]) if len(times) > 1 else float(sc.duration))
+        starts = resolve_starts(m.graph, sc)
+        fresh = TeamTimeline.from_events(concrete, sc.n_agents).fresh_team_starts(starts, a)
+    worlds[key] = (fresh, window)
+    return worlds[key]
 
 
 def _scenario(spec: SweepSpec, fields: dict[str, Any]) -> Scenario:

@@ -129,8 +129,10 @@ def idleness_vs_team(df: pd.DataFrame, maps: Sequence[str], map_titles: dict[str
         return save(fig, stem)
 
 
-def idleness_over_time(idleness: np.ndarray, title: str, stem: Path) -> Path:
-    """Instantaneous mean and max idleness over the vertices during one run."""
+def idleness_over_time(idleness: np.ndarray, title: str, stem: Path,
+                       changes: Sequence[float] = ()) -> Path:
+    """Instantaneous mean and max idleness over the vertices during one run; the times in
+    ``changes`` (world events) are marked by dashed vertical lines."""
     t = np.arange(idleness.shape[0], dtype=float)
     unit, scale = ("h", 3600.0) if t[-1] >= 7200 else ("min", 60.0)
     mean = idleness.mean(axis=1)
@@ -144,6 +146,9 @@ def idleness_over_time(idleness: np.ndarray, title: str, stem: Path) -> Path:
         ax.plot(t / scale, mean, color=PALETTE[0], linewidth=1.2, label="mean over vertices")
         ax.axhline(mean.mean(), color=PALETTE[1], linestyle="--", linewidth=1.0,
                    label=f"time average {mean.mean():.1f} s")
+        for i, a in enumerate(changes):
+            ax.axvline(a / scale, color="0.3", linestyle="--", linewidth=0.9,
+                       label="world event" if i == 0 else None)
         ax.set_xlim(0, t[-1] / scale)
         ax.set_ylim(bottom=0)
         ax.set_xlabel(f"time ({unit})")
@@ -188,4 +193,44 @@ def relative_vs_loss(curves: pd.DataFrame, order: Sequence[str], titles: dict[st
             ax.set_xlabel("message loss probability")
         handles, labels = axes.flat[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside upper center", ncols=min(len(order), 6), frameon=False)
+        return save(fig, stem)
+
+
+def idleness_around_change(curves: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]],
+                           maps: Sequence[str], map_titles: dict[str, str], order: Sequence[str],
+                           titles: dict[str, str], changes: Sequence[float], how: str,
+                           stem: Path) -> Path:
+    """Normalised mean idleness over time, one panel per map, one line per strategy.
+
+    ``curves[map][strategy] = (t, y)``; every time in ``changes`` is marked by a dashed line,
+    and ``y = 1`` (the reference level named by ``how``) by a dotted one.
+    """
+    style = _style(order)
+    t_max = max(float(t[-1]) for per in curves.values() for t, _ in per.values())
+    unit, scale = ("h", 3600.0) if t_max >= 7200 else ("min", 60.0)
+    ncols = min(4, len(maps))
+    nrows = int(np.ceil(len(maps) / ncols))
+    with _rc():
+        fig = _figure(2.3 * ncols + 0.6, 2.2 * nrows + 0.6)
+        axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True)
+        for ax, m in zip(axes.flat, maps, strict=False):
+            for s in order:
+                if s not in curves[m]:
+                    continue
+                t, y = curves[m][s]
+                ax.plot(t / scale, y, color=style[s][0], linewidth=1.1, label=titles[s])
+            for a in changes:
+                ax.axvline(a / scale, color="0.3", linestyle="--", linewidth=0.9, zorder=0)
+            ax.axhline(1.0, color="0.5", linestyle=":", linewidth=0.8, zorder=0)
+            ax.set_ylim(bottom=0)
+            ax.set_title(map_titles.get(m, m))
+            ax.grid(alpha=0.3)
+        for ax in axes.flat[len(maps):]:
+            ax.set_visible(False)
+        for ax in axes[-1, :]:
+            ax.set_xlabel(f"time ({unit})")
+        for ax in axes[:, 0]:
+            ax.set_ylabel("mean idleness ÷ reference")
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside upper center", ncols=min(len(order), 5), frameon=False)
         return save(fig, stem)

@@ -5,6 +5,11 @@
   CBLS, SUNS, MNS (600 runs).
 * ``paper-comm``: the same maps and teams × message loss 0, .25, .5, .75, .8, .9, 1.0 ×
   5 runs (the same five start sets) × 1 h × SEBS, SUNS, MNS (2,520 runs).
+* ``resilience``, ``reinforce`` (and their ``-quick`` variants): the open-world presets of
+  :mod:`mrpatrol.experiments.presets_open_world` (half the team fails / joins at 1 h).
+
+A preset entry may give its own ``maps`` and ``agents`` (else the paper's) and any other
+sweep-spec key (``events``, ``team_plan``, ``baseline``).
 
 The maps are looked up by name in ``maps_dir``: ``--maps-dir``, else the first directory
 of :func:`mrpatrol.graph.spec.map_search_dirs` holding them all (``$MRPATROL_MAPS``, then
@@ -19,6 +24,7 @@ from typing import Any
 from mrpatrol.errors import ConfigError
 from mrpatrol.graph.spec import map_search_dirs
 
+from .presets_open_world import OPEN_WORLD_PRESETS
 from .spec import SweepSpec, parse_spec
 
 PAPER_MAPS = ("grid", "example", "cumberland", "DIAG_floor1")
@@ -37,6 +43,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "strategies": ["sebs", "suns", "mns"],
         "starts": "initial_poses", "runs": 5, "duration": 3600, "loss": list(PAPER_LOSS),
     },
+    **OPEN_WORLD_PRESETS,
 }
 
 
@@ -65,7 +72,7 @@ def preset_spec(name: str, weights: dict[str, str | Path] | None = None,
         if s in weights:
             entry["weights"] = str(Path(weights[s]).resolve())
         strategies.append(entry)
-    data = {**base, "strategies": strategies, "maps": list(PAPER_MAPS),
-            "agents": list(PAPER_TEAMS), "seed": seed, "preset": name,
+    data = {"maps": list(PAPER_MAPS), "agents": list(PAPER_TEAMS),
+            **base, "strategies": strategies, "seed": seed, "preset": name,
             "maps_dir": str(find_maps_dir(maps_dir))}
     return parse_spec(data, base_dir=Path.cwd(), source=f"preset {name}")

@@ -1,22 +1,21 @@
-"""Open-world presets as data: ``resilience`` (half the team fails) and ``reinforce`` (half joins).
+"""Open-world presets: ``resilience`` (half the team fails) and ``reinforce`` (half joins).
 
-Not yet wired into :mod:`mrpatrol.experiments.presets` (see docs/open-world.md,
-"Integration"). Each entry follows the form of ``PRESETS`` there (the keys ``name``,
-``strategies``, ``starts``, ``runs``, ``duration``, ``loss``) and adds what today's
-``preset_spec`` fills in itself or does not know yet:
+Each entry is a sweep spec (the form of ``PRESETS`` in :mod:`mrpatrol.experiments.presets`,
+which lists these too, so ``mrpatrol sweep --preset resilience`` runs them):
 
-* ``maps`` / ``agents`` — the paper's four maps and the team sizes 4, 8, 12 (the *final*
+* ``maps`` / ``agents`` — the paper's four maps and the team sizes 4, 8, 12 (the *full*
   team: the team before the fails for ``resilience``, after the joins for ``reinforce``);
 * ``events`` — a sweep axis: a list of alternatives, each the event list of every run
   (one alternative here);
 * ``team_plan`` (``reinforce`` only) — start with ``initial_fraction`` of the team, the others
-  join at ``join_at``; :func:`reinforce_plan` turns a full team's start vertices into the
-  initial starts and the join events;
-* ``baseline`` — the fresh-team runs that ``cost_of_change`` divides by: per run, the same
-  map, strategy, seed and duration, no events, and the team alive after the change from the
-  same start: ``TeamTimeline.fresh_team_starts(starts, CHANGE_AT)`` gives its start vertices
-  (each survivor's start vertex, each joiner's join vertex); ``baseline_agents[n]`` is its
-  size for final team ``n``.
+  join at ``join_at`` (:func:`reinforce_plan`, applied per run by the expansion once the
+  start set is known);
+* ``baseline: fresh_team`` — every run with events is paired with a fresh-team run that
+  ``cost_of_change`` divides by: the same map, strategy, seed and duration, no events, and
+  the team alive after the change from the same start (``TeamTimeline.fresh_team_starts``:
+  each survivor's start vertex, each joiner's join vertex). :data:`BASELINE_AGENTS` gives its
+  size for full team ``n`` (the expansion derives it from the events; the table documents it
+  and the tests check the two agree).
 
 Start sets: run ``k`` uses the entry ``MAP_N_k`` of initial_poses.txt, ``k = 0 … 4``, with
 ``N`` the full team. For ``resilience`` the failing half is drawn from the run's seed
@@ -26,7 +25,9 @@ differs run by run (a paired comparison). For ``reinforce`` the first ``N/2`` ro
 baseline is the full team from ``MAP_N_k``.
 
 Size: 4 maps × 3 teams × 5 start sets × 9 strategies = 540 three-hour runs per preset, plus
-540 baseline runs (not yet timed; ``paper-main``'s 600 six-hour runs take 3.6 min on 2 cores).
+540 baseline runs. The ``-quick`` variants (``resilience-quick``, ``reinforce-quick``) keep
+every map, team, strategy and start set and the 1 h change but run 2 h (1 h after the
+change) — see docs/open-world.md for the measured times.
 """
 
 from __future__ import annotations
@@ -43,11 +44,20 @@ OPEN_WORLD_STRATEGIES = ("mns", "suns", "sebs", "cbls", "dtap", "dtag", "cgg", "
 CHANGE_AT = 3600.0
 OPEN_WORLD_DURATION = 10800.0
 
+QUICK_DURATION = 7200.0
+
 _COMMON: dict[str, Any] = {
     "strategies": list(OPEN_WORLD_STRATEGIES),
     "maps": list(OPEN_WORLD_MAPS),
     "agents": list(OPEN_WORLD_TEAMS),
     "starts": "initial_poses", "runs": 5, "duration": OPEN_WORLD_DURATION, "loss": [0.0],
+    "baseline": "fresh_team",
+}
+
+#: the fresh team's size for full team n, per preset (documentation, checked by the tests)
+BASELINE_AGENTS: dict[str, dict[int, int]] = {
+    "resilience": {n: n // 2 for n in OPEN_WORLD_TEAMS},
+    "reinforce": {n: n for n in OPEN_WORLD_TEAMS},
 }
 
 OPEN_WORLD_PRESETS: dict[str, dict[str, Any]] = {
@@ -56,16 +66,20 @@ OPEN_WORLD_PRESETS: dict[str, dict[str, Any]] = {
         "name": "resilience: half the team fails at 1 h of 3 h (4, 8, 12 robots, paper maps)",
         "events": [[{"kind": "attrition", "fraction": 0.5, "between": [CHANGE_AT, CHANGE_AT],
                      "min_team": 1}]],
-        "baseline": {"events": [[]], "baseline_agents": {n: n // 2 for n in OPEN_WORLD_TEAMS}},
     },
     "reinforce": {
         **_COMMON,
         "name": "reinforce: half the team starts, the other half joins at 1 h of 3 h (final 4, 8, 12)",
         "events": [[]],  # the joins depend on the start set: see team_plan / reinforce_plan
         "team_plan": {"initial_fraction": 0.5, "join_at": CHANGE_AT},
-        "baseline": {"events": [[]], "baseline_agents": {n: n for n in OPEN_WORLD_TEAMS}},
     },
 }
+for _name in ("resilience", "reinforce"):
+    OPEN_WORLD_PRESETS[f"{_name}-quick"] = {
+        **OPEN_WORLD_PRESETS[_name], "duration": QUICK_DURATION,
+        "name": OPEN_WORLD_PRESETS[_name]["name"].replace("of 3 h", "of 2 h").replace(
+            f"{_name}:", f"{_name}-quick:")}
+BASELINE_AGENTS.update({f"{k}-quick": v for k, v in list(BASELINE_AGENTS.items())})
 
 
 def reinforce_plan(full_starts: Sequence[int], join_at: float = CHANGE_AT,
@@ -93,9 +107,9 @@ def reinforce_plan(full_starts: Sequence[int], join_at: float = CHANGE_AT,
 
 def baseline_agents(preset: str, n: int) -> int:
     """The fresh team's size that preset ``preset``'s runs with final team ``n`` compare with."""
-    if preset not in OPEN_WORLD_PRESETS:
+    if preset not in BASELINE_AGENTS:
         raise ConfigError(f"unknown open-world preset {preset!r} (known: {', '.join(OPEN_WORLD_PRESETS)})")
-    table = OPEN_WORLD_PRESETS[preset]["baseline"]["baseline_agents"]
+    table = BASELINE_AGENTS[preset]
     if n not in table:
         raise ConfigError(f"preset {preset!r} has no team of {n} (teams: {', '.join(map(str, table))})")
     return int(table[n])

@@ -72,8 +72,15 @@ class ReportContext:
 
     @cached_property
     def ok(self) -> pd.DataFrame:
-        """Successful runs only."""
-        return self.rows[self.rows["error"].isna()].reset_index(drop=True)
+        """Successful runs only, without the fresh-team baselines (see :attr:`baselines`)."""
+        keep = self.rows["error"].isna() & (self.rows["role"].fillna("run") != "baseline")
+        return self.rows[keep].reset_index(drop=True)
+
+    @cached_property
+    def baselines(self) -> pd.DataFrame:
+        """Successful fresh-team baseline runs (``baseline: fresh_team``; docs/open-world.md)."""
+        keep = self.rows["error"].isna() & (self.rows["role"] == "baseline")
+        return self.rows[keep].reset_index(drop=True)
 
     @cached_property
     def strategies(self) -> list[str]:

@@ -1,7 +1,10 @@
 """One sweep run inside a worker process: Scenario → result row (+ Trace if asked).
 
 This is the function executors ship to their workers, so it takes and returns plain,
-picklable data. An exception inside a run becomes a row with ``error`` set (the sweep
+picklable data. A run with a fresh-team baseline (``baseline: fresh_team``) is one task:
+the baseline is simulated first, then the run, and the run's ``cost_of_change`` compares
+their mean-idleness series exactly (:func:`mrpatrol.metrics.resilience.run_resilience`).
+An exception inside a run becomes a row with ``error`` set (the sweep
 goes on); only the parent writes to the store, so workers need no shared filesystem
 for results (maps and weights must still be readable at the same paths).
 """
@@ -19,12 +22,13 @@ from typing import Any
 from mrpatrol.errors import MrpatrolError
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.graph.spec import resolve_map
-from mrpatrol.metrics import summary
+from mrpatrol.metrics import idleness_matrix, summary
+from mrpatrol.metrics.resilience import mean_idleness_series, run_resilience
 from mrpatrol.sim.api import run_scenario
 from mrpatrol.sim.scenario import Scenario
 from mrpatrol.sim.trace import Trace
 
-from .store import METRICS
+from .store import METRICS, RESILIENCE_COLUMNS
 
 
 @dataclass(frozen=True)
@@ -34,6 +38,10 @@ class RunTask:
     scenario_id: str
     fields: dict[str, Any]
     keep_trace: bool = False
+    #: the paired fresh-team run, simulated in the same task
+    baseline: RunTask | None = None
+    #: the samples (a, e] the cost of the change compares
+    window: tuple[float, float] | None = None
 
 
 @dataclass
@@ -42,6 +50,8 @@ class RunOutcome:
     trace: Trace | None = None
     #: the run failed on bad input (a MrpatrolError), not on a bug or a crash
     input_error: bool = False
+    #: the paired fresh-team run's outcome (stored as a row of its own)
+    baseline: RunOutcome | None = None
 
     @property
     def failed(self) -> bool:
@@ -70,25 +80,64 @@ def describe_error(exc: BaseException) -> str:
 def failed_row(task: RunTask, error: str, wall: float = math.nan) -> dict[str, Any]:
     from mrpatrol import __version__
 
-    return {**task.fields, **dict.fromkeys(METRICS), "resolved_starts": None,
+    return {**task.fields, **dict.fromkeys(METRICS), **dict.fromkeys(c for c, _ in RESILIENCE_COLUMNS),
+            "resolved_starts": None,
             "wall_seconds": wall, "version": __version__, "error": error}
 
 
 def run_task(task: RunTask) -> RunOutcome:
-    """Simulate one run and measure it; never raises for a failing run."""
+    """Simulate one run (after its baseline, if any) and measure it; never raises for a failing run."""
+    fresh: RunOutcome | None = None
+    fresh_m = None
+    if task.baseline is not None:
+        fresh, fresh_m = _simulate(task.baseline)
+    out, _ = _simulate(task, fresh_m, fresh is not None)
+    out.baseline = fresh
+    return out
+
+
+def _open_world(fields: dict[str, Any]) -> bool:
+    return fields.get("role") == "baseline" or fields.get("baseline_id") is not None or \
+        fields.get("events") not in (None, "[]", "")
+
+
+def _simulate(task: RunTask, fresh_m: Any = None,
+              paired: bool = False) -> tuple[RunOutcome, Any]:
+    """One run → (outcome, its mean-idleness series when open-world, else None)."""
     import json
 
     from mrpatrol import __version__
 
     t0 = time.perf_counter()
+    m = None
     try:
         scenario = Scenario.model_validate_json(task.fields["scenario"])
         result = run_scenario(scenario, graph=_graph(scenario.map))
-        stats = summary(result.trace)  # the matrix when small, streamed when long
+        trace = result.trace
+        mat = idleness_matrix(trace) if (scenario.events or _open_world(task.fields)) else None
+        stats = summary(trace, mat)  # the matrix when small, streamed when long
+        extra: dict[str, Any] = {}
+        if mat is not None:
+            m = mean_idleness_series(mat)
+            rows = _change_rows(stats)
+            extra = run_resilience(m, rows, fresh_m if paired else None, task.window)
+            extra["n_events"] = stats.get("n_events", 0)
     except Exception as exc:  # recorded in the row; the sweep goes on
         return RunOutcome(failed_row(task, describe_error(exc), time.perf_counter() - t0),
-                          input_error=isinstance(exc, MrpatrolError))
-    row = {**task.fields, **{k: stats[k] for k in METRICS},
-           "resolved_starts": json.dumps(result.trace.scenario.get("resolved_starts")),
+                          input_error=isinstance(exc, MrpatrolError)), None
+    row = {**task.fields, **{k: stats[k] for k in METRICS}, **extra,
+           "resolved_starts": json.dumps(trace.scenario.get("resolved_starts")),
            "wall_seconds": time.perf_counter() - t0, "version": __version__, "error": None}
-    return RunOutcome(row, result.trace if task.keep_trace else None)
+    return RunOutcome(row, trace if task.keep_trace else None), m
+
+
+def _change_rows(stats: dict[str, Any]) -> list[dict[str, float]]:
+    """summary()'s flattened ``change{k}_{key}`` back into one dict per change."""
+    from mrpatrol.metrics.resilience import METRIC_KEYS
+
+    rows = []
+    while f"change{len(rows)}_at" in stats:
+        k = len(rows)
+        rows.append({key: stats[f"change{k}_{key}"] for key in METRIC_KEYS})
+    return rows
+

@@ -53,7 +53,11 @@ def overview(ctx: ReportContext) -> list[Section]:
     rows, ok = ctx.rows, ctx.ok
     failed = rows[rows["error"].notna()]
     spec = ctx.spec or {}
-    lines = [f"{len(rows)} runs stored, {len(ok)} successful, {len(failed)} failed.",
+    n_base = int((rows["role"] == "baseline").sum())
+    base = (f" ({n_base} of them fresh-team baselines, used only for the cost of the change)"
+            if n_base else "")
+    lines = [f"{len(rows)} runs stored{base}, {len(ok) + len(ctx.baselines)} successful, "
+             f"{len(failed)} failed.",
              f"Maps: {', '.join(ctx.map_title(m) for m in ctx.maps)}. "
              f"Strategies: {', '.join(ctx.strategy_title(s) for s in ctx.strategies)}. "
              f"Team sizes: {', '.join(str(n) for n in sorted(ok['n_agents'].unique()))}.",
@@ -226,8 +230,9 @@ def over_time(ctx: ReportContext) -> list[Section]:
         trace, how = run_scenario(Scenario.model_validate_json(row["scenario"])).trace, "re-simulated"
     title = (f"{ctx.strategy_title(row['strategy'])}, {row['n_agents']} robots, {row['map_name']}, "
              f"run {row['run']} ({row['starts']})")
+    changes = sorted({float(e["at"]) for e in (getattr(trace, "events", None) or ())})
     png = figures.idleness_over_time(idleness_matrix(trace), title,
-                                     ctx.figure_stem("idleness_over_time"))
+                                     ctx.figure_stem("idleness_over_time"), changes)
     return [Section("Idleness over time", f"Run `{row['scenario_id']}` ({how}).",
                     figures=[FigureRef(png, f"Instantaneous idleness during one run: {title}.")])]
 
@@ -236,4 +241,11 @@ def _safe(text: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in text)
 
 
-BUILTIN = [overview, idleness_tables, relative_section, significance, communication, over_time]
+def _resilience(ctx: ReportContext) -> list[Section]:
+    from .sections_resilience import resilience
+
+    return resilience(ctx)
+
+
+BUILTIN = [overview, idleness_tables, relative_section, significance, communication, _resilience,
+           over_time]

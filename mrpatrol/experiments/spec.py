@@ -32,7 +32,7 @@ from pydantic import (
 
 from mrpatrol.errors import ConfigError
 from mrpatrol.io.yaml_text import load_yaml
-from mrpatrol.sim.scenario import Scenario, fields_where, knob, parse_duration  # noqa: F401
+from mrpatrol.sim.scenario import Scenario, fields_where, knob, parse_duration
 from mrpatrol.strategies.registry import canonical_name
 
 
@@ -84,6 +84,25 @@ class StrategySpec(BaseModel):
         return out
 
 
+class TeamPlan(BaseModel):
+    """Start with part of each team and let the others join later (the ``reinforce`` preset).
+
+    With a team plan, ``agents`` is the *full* team: run k resolves its N start vertices
+    (``MAP_N_k`` or random), the first ``ceil(initial_fraction × N)`` robots start and each
+    other robot joins at ``join_at`` on its own start vertex
+    (:func:`mrpatrol.experiments.presets_open_world.reinforce_plan`).
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    initial_fraction: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.5
+    join_at: Annotated[float, BeforeValidator(parse_duration), Field(ge=0, allow_inf_nan=False)]
+
+    @field_validator("initial_fraction", "join_at", mode="before")
+    @classmethod
+    def _int_ok(cls, v: Any) -> Any:
+        return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+
+
 class _SweepBase(BaseModel):
     """The keys of a sweep that are not Scenario fields, and the helpers.
 
@@ -116,6 +135,11 @@ class _SweepBase(BaseModel):
     maps_dir: str | None = None
     #: the preset this spec came from, if any (informational)
     preset: str | None = None
+    #: start part of each team and join the rest later (docs/open-world.md, "Presets")
+    team_plan: TeamPlan | None = None
+    #: ``fresh_team``: pair every run with events with a run of the team alive after its
+    #: first change, from the same start and without events (the "cost of the change")
+    baseline: Literal["none", "fresh_team"] = "none"
     _source: str = PrivateAttr(default="spec")
 
     @property
@@ -211,7 +235,8 @@ def _field_error(exc: ValidationError, source: str) -> ConfigError:
     loc = ".".join(str(x) for x in err["loc"])
     if err["type"] == "extra_forbidden":
         where = loc.rsplit(".", 1)
-        owner = StrategySpec if len(where) > 1 else SweepSpec
+        owner = (SweepSpec if len(where) == 1 else
+                 TeamPlan if str(err["loc"][0]) == "team_plan" else StrategySpec)
         known = ", ".join(owner.model_fields)
         return ConfigError(f"{source}: unknown field {loc!r} (known: {known})")
     msg = err["msg"].removeprefix("Value error, ")

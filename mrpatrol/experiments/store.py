@@ -42,6 +42,19 @@ LABEL_COLUMNS = [
     ("strategy", pa.string()), ("strategy_name", pa.string()), ("params", pa.string()),
     ("weights", pa.string()), ("run", pa.int64()), ("starts", pa.string()),
     ("resolved_starts", pa.string()),
+    # open-world sweeps (docs/open-world.md): "run" or "baseline" (a fresh-team run made for
+    # another run's cost of change), the spec's team size, and a run's baseline id
+    ("role", pa.string()), ("team_size", pa.int64()), ("baseline_id", pa.string()),
+]
+#: per-run resilience columns (null for runs without events; baseline rows have the series)
+RESILIENCE_COLUMNS = [
+    ("n_events", pa.int64()),
+    *((f"change_{k}", pa.float64()) for k in ("at", "segment_end", "mean_before", "mean_after",
+                                              "peak_after", "time_to_peak", "steady_state",
+                                              "recovery_time")),
+    ("cost_of_change", pa.float64()), ("settled_cost_of_change", pa.float64()),
+    ("fresh_mean_idleness", pa.float64()), ("changes", pa.string()),
+    ("idleness_series", pa.list_(pa.float64())), ("series_step", pa.float64()),
 ]
 METRIC_TYPES = {"n_visits": pa.int64(), "messages_sent": pa.int64(), "messages_delivered": pa.int64()}
 TAIL_COLUMNS = [("wall_seconds", pa.float64()), ("version", pa.string()), ("error", pa.string()),
@@ -71,7 +84,8 @@ def scenario_columns(model: Any = None) -> list[tuple[str, pa.DataType]]:
 
 
 ROW_SCHEMA = pa.schema([*LABEL_COLUMNS, *scenario_columns(),
-                        *((m, METRIC_TYPES.get(m, pa.float64())) for m in METRICS), *TAIL_COLUMNS])
+                        *((m, METRIC_TYPES.get(m, pa.float64())) for m in METRICS),
+                        *RESILIENCE_COLUMNS, *TAIL_COLUMNS])
 
 
 def results_dir(directory: str | Path) -> Path:

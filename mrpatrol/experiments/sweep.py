@@ -1,7 +1,9 @@
 """Run a sweep: plan it, skip what the store already has, execute the rest, store rows.
 
 The parent process is the only writer: for every finished run it saves the Trace (if
-asked) and then the row, so a row on disk always means a complete run.
+asked) and then the row, so a row on disk always means a complete run. A run paired with
+a fresh-team baseline is one task; its baseline's row is written first, so a stored run
+row means both are done (a stored baseline alone is simulated again with its run).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from pathlib import Path
 from typing import Protocol
 
 from .executors import Executor, LocalExecutor
-from .expand import PlannedRun, plan
+from .expand import PlannedRun, baselines, plan
 from .runner import RunOutcome, RunTask
 from .spec import SweepSpec
 from .store import ResultStore, load_results
@@ -28,7 +30,7 @@ class SweepProgress(Protocol):
 class SweepReport:
     """What a sweep invocation did."""
 
-    planned: int                # distinct runs in the spec
+    planned: int                # distinct runs in the spec (fresh-team baselines included)
     skipped: int                # already in the store
     ran: int = 0
     failed: int = 0
@@ -77,11 +79,17 @@ def distinct_runs(runs: list[PlannedRun]) -> list[PlannedRun]:
 
 def pending_runs(spec: SweepSpec, out: str | Path, *, save_traces: bool | None = None,
                  retry_failed: bool = False) -> tuple[list[PlannedRun], list[PlannedRun]]:
-    """(all distinct runs, those not yet in the store), without writing anything."""
+    """(all distinct runs and baselines, those not yet in the store), without writing anything."""
     runs = distinct_runs(plan(spec).runs)
+    every = runs + baselines(runs)
     keep = spec.save_traces if save_traces is None else save_traces
     done = ResultStore(out).finished_ids(with_trace=keep, retry_failed=retry_failed)
-    return runs, [r for r in runs if r.scenario_id not in done]
+    return every, [r for r in every if r.scenario_id not in done]
+
+
+def _task(r: PlannedRun, keep: bool) -> RunTask:
+    base = RunTask(r.baseline.scenario_id, r.baseline.row_fields(), keep) if r.baseline else None
+    return RunTask(r.scenario_id, r.row_fields(), keep, base, r.window)
 
 
 def run_sweep(spec: SweepSpec, out: str | Path, executor: Executor | None = None, *,
@@ -92,6 +100,8 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: Executor | None = None
     t0 = time.perf_counter()
     the_plan = plan(spec)
     runs = distinct_runs(the_plan.runs)
+    main_ids = {r.scenario_id for r in runs}
+    fresh = baselines(runs)
     keep = spec.save_traces if save_traces is None else save_traces
     executor = executor or LocalExecutor()
     with ResultStore(out) as store:
@@ -99,26 +109,38 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: Executor | None = None
         done = store.finished_ids(with_trace=keep, retry_failed=retry_failed)
         pending = [r for r in runs if r.scenario_id not in done]
         todo = pending if limit is None else pending[:limit]
-        report = SweepReport(planned=len(runs), skipped=len(runs) - len(pending),
+        # a baseline whose run is done but which is missing (or failed) is not simulated again
+        # here: the run's cost of change was computed with it; --retry-failed reruns the pair
+        every = len(runs) + len(fresh)
+        redo = {r.baseline.scenario_id for r in pending if r.baseline is not None} - main_ids
+        report = SweepReport(planned=every, skipped=every - len(pending) - len(redo),
                              left=len(pending) - len(todo), missing_entries=the_plan.missing_entries)
-        tasks = [RunTask(r.scenario_id, r.row_fields(), keep) for r in todo]
+        tasks = [_task(r, keep) for r in todo]
         if progress is not None:
             progress.start(len(tasks))
         for outcome in executor.run(tasks):
-            if outcome.trace is not None:
-                store.save_trace(outcome.row["scenario_id"], outcome.trace)
-            store.write_row(outcome.row)
-            report.ran += 1
-            if outcome.failed:
-                report.failed += 1
-                report.input_errors_only &= outcome.input_error
-                report.errors.append(f"{outcome.row['scenario_id']} ({_describe(outcome.row)}): "
-                                     f"{outcome.row['error']}")
+            if outcome.baseline is not None and outcome.baseline.row["scenario_id"] not in main_ids:
+                _store(store, outcome.baseline, report)
+            _store(store, outcome, report)
             if progress is not None:
                 progress.advance(outcome)
-    report.failed_before = _failed_before(out, {r.scenario_id for r in runs} & done)
+    ids = {r.scenario_id for r in runs} | {b.scenario_id for b in fresh}
+    report.failed_before = _failed_before(out, ids & done)
     report.wall_seconds = time.perf_counter() - t0
     return report
+
+
+def _store(store: ResultStore, outcome: RunOutcome, report: SweepReport) -> None:
+    """Write one outcome's trace (if any) and row; count it in ``report``."""
+    if outcome.trace is not None:
+        store.save_trace(outcome.row["scenario_id"], outcome.trace)
+    store.write_row(outcome.row)
+    report.ran += 1
+    if outcome.failed:
+        report.failed += 1
+        report.input_errors_only &= outcome.input_error
+        report.errors.append(f"{outcome.row['scenario_id']} ({_describe(outcome.row)}): "
+                             f"{outcome.row['error']}")
 
 
 def _failed_before(out: str | Path, ids: set[str]) -> list[str]:

@@ -230,3 +230,97 @@ def resilience_from_trace(trace: Any, change_times: Iterable[float], **kwargs: A
     from mrpatrol.metrics.idleness import idleness_matrix
 
     return change_metrics(idleness_matrix(trace), change_times, **kwargs)
+
+
+#: seconds per bin of the mean-idleness series a sweep stores per open-world run
+SERIES_STEP = 60.0
+
+
+def binned_series(idleness: np.ndarray, step: float = SERIES_STEP) -> np.ndarray:
+    """Bin means of ``m(s)``: bin ``j`` averages the samples ``step·j < s ≤ step·(j+1)``.
+
+    Sample 0 (the all-zero initial state) is left out; the last bin may be shorter. A sweep
+    stores this series per run (``idleness_series``) so a report can draw idleness over
+    time without traces.
+
+    Examples
+    --------
+    >>> binned_series(np.arange(7.0), step=3).tolist()
+    [2.0, 5.0]
+    >>> binned_series(np.arange(8.0), step=3).tolist()
+    [2.0, 5.0, 7.0]
+    """
+    m = mean_idleness_series(idleness)
+    if not (np.isfinite(step) and step > 0):
+        raise ConfigError(f"series step must be a positive number of seconds, got {step!r}")
+    s = np.arange(1, len(m))
+    if len(s) == 0:
+        return np.zeros(0)
+    j = ((s - 1) // step).astype(np.int64)
+    sums = np.bincount(j, weights=m[1:])
+    counts = np.bincount(j)
+    return sums / counts
+
+
+def _null(x: float) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+def run_resilience(idleness: np.ndarray, change_rows: Sequence[dict[str, Any]],
+                   fresh_idleness: np.ndarray | None = None,
+                   window: tuple[float, float] | None = None) -> dict[str, Any]:
+    """The per-run resilience fields of a result row (docs/open-world.md, "Resilience metrics").
+
+    Parameters
+    ----------
+    idleness
+        The run's ``(T+1, N)`` idleness matrix or its mean series ``m(s)``.
+    change_rows
+        :func:`change_metrics` of the run (one dict per distinct change time).
+    fresh_idleness
+        The paired fresh-team run (no events), or None when the run has no baseline.
+    window
+        ``(a, e)``: the samples ``a < s ≤ e`` the cost of the change compares (the first
+        change and its segment end); default: the first change row's.
+
+    Returns
+    -------
+    dict
+        ``change_<key>`` for every key of :data:`METRIC_KEYS` of the *first* change (NaN when
+        there is none), ``cost_of_change`` (mean of ``m`` over the window ÷ the fresh team's),
+        ``settled_cost_of_change`` (the same over the last ``DEFAULT_STEADY_FRACTION`` of the
+        window), ``fresh_mean_idleness`` (the fresh team's mean over the window), ``changes``
+        (JSON of every change row, NaN written as null), ``idleness_series`` and
+        ``series_step`` (:func:`binned_series`).
+
+    Examples
+    --------
+    >>> m = np.r_[np.full(61, 10.0), np.full(60, 30.0)]
+    >>> f = np.full(121, 20.0)
+    >>> out = run_resilience(m, change_metrics(m, [60], window=30, rolling=1), f)
+    >>> out["change_mean_after"], out["cost_of_change"], out["fresh_mean_idleness"]
+    (30.0, 1.5, 20.0)
+    """
+    import json
+
+    m = mean_idleness_series(idleness)
+    first = change_rows[0] if change_rows else {}
+    out: dict[str, Any] = {f"change_{k}": float(first.get(k, _NAN)) for k in METRIC_KEYS}
+    out.update(cost_of_change=_NAN, settled_cost_of_change=_NAN, fresh_mean_idleness=_NAN)
+    if window is None and first:
+        window = (float(first["at"]), float(first["segment_end"]))
+    if fresh_idleness is not None and window is not None and window[0] < window[1]:
+        f = mean_idleness_series(fresh_idleness)
+        a, e = window
+        out["cost_of_change"] = cost_of_change(m, f, a, e)
+        out["settled_cost_of_change"] = cost_of_change(m, f, a, e, steady_fraction=DEFAULT_STEADY_FRACTION)
+        out["fresh_mean_idleness"] = _mean(f[_lo(a):int(np.floor(e)) + 1])
+    out["changes"] = json.dumps([{k: _null(row[k]) for k in METRIC_KEYS} for row in change_rows])
+    out["idleness_series"] = binned_series(m).tolist()
+    out["series_step"] = SERIES_STEP
+    return out
+
+
+#: the result-store columns :func:`run_resilience` fills (besides ``n_events``)
+RUN_KEYS = (*(f"change_{k}" for k in METRIC_KEYS), "cost_of_change", "settled_cost_of_change",
+            "fresh_mean_idleness", "changes", "idleness_series", "series_step")

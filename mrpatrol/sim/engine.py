@@ -222,8 +222,11 @@ class Engine:
             if not 0 <= v < graph.n_vertices:
                 raise ConfigError(f"starts: vertex {v} is outside 0..{graph.n_vertices - 1}")
         check_run_values(duration, speed, speed_noise)
-        if graph_knowledge not in ("global", "local"):
-            raise ConfigError(f"graph_knowledge: {graph_knowledge!r} is not one of global, local")
+        from mrpatrol.sim.events.model import GRAPH_KNOWLEDGE_CHOICES
+
+        if graph_knowledge not in GRAPH_KNOWLEDGE_CHOICES:
+            raise ConfigError(f"graph_knowledge: {graph_knowledge!r} is not one of "
+                              f"{', '.join(GRAPH_KNOWLEDGE_CHOICES)}")
         self.graph = graph
         self.seed = int(seed)
         self.strategy_cls, self.params = strategy_cls, params

@@ -28,8 +28,13 @@ the model; the engine-side choices:
   true view and ``on_graph_change(t, [edge])`` is called, in id order. ``local``: a robot
   learns the true state of the edges at a vertex when it departs from it (so after every
   arrival, and after a turn-back) and then gets ``strategy.graph`` = its own view and
-  ``on_graph_change``; it routes on its own view. Passing knowledge on in messages is a
-  strategy's choice (none does yet).
+  ``on_graph_change``; it routes on its own view. ``shared``: as ``local``, and a robot that
+  sees a change itself broadcasts ``Message(kind="map", data=((u, v, closed, factor, t), …))``
+  through the comm model (loss, range, delay; counted in ``messages_sent``); a receiver
+  adopts every edge state newer than what it knows (by observation time ``t``), gets its
+  new view and ``on_graph_change``, and does not relay it. The engine handles ``map``
+  messages itself (strategies never see them), so every strategy shares maps alike; the
+  bus then delivers through the per-robot handlers (no lazy-inbox shortcut).
 """
 
 from __future__ import annotations
@@ -41,7 +46,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mrpatrol.sim.events import EdgeTimeline, TeamTimeline, event_to_dict
-from mrpatrol.sim.world import WorldMap
+from mrpatrol.sim.world import WorldMap, _with
 from mrpatrol.strategies.base import Message, RobotContext
 
 if TYPE_CHECKING:
@@ -51,6 +56,8 @@ if TYPE_CHECKING:
 JOIN_TAG = 0x1013
 #: the kind of the sign-off message of a robot failing with ``announce``
 LEAVING = "leaving"
+#: the kind of the map-sharing message under ``graph_knowledge="shared"``
+MAP_MESSAGE = "map"
 
 
 def _guard(st: Any) -> None:
@@ -73,11 +80,19 @@ class OpenWorld:
 
         self.engine = engine
         self.events = tuple(events)
-        self.local = graph_knowledge == "local"
+        self.knowledge = graph_knowledge
+        self.local = graph_knowledge in ("local", "shared")
+        self.share = graph_knowledge == "shared"
         self.map = WorldMap(engine.graph)
         self.join_vertices: list[int] = []
         #: per robot, the map state it knows (local knowledge)
         self.known: list[Any] = [frozenset()] * engine.n_agents
+        #: per robot, when what it knows of each changed edge was observed (shared knowledge)
+        self.seen: list[dict[tuple[int, int], float]] = [{} for _ in range(engine.n_agents)]
+        if self.share:
+            engine.handlers[:] = [self._hearing(a, h) for a, h in enumerate(engine.handlers)]
+            engine.bus.lazy = False
+            engine.bus.rebuild()
         self.changed = False  # has the map changed yet
         for st in engine.strategies:
             _guard(st)
@@ -126,7 +141,9 @@ class OpenWorld:
         _guard(st)
         eng.strategies.append(st)
         eng.contexts.append(ctx)
-        eng.handlers.append(_handler(st, eng.lazy_delivery))
+        h = _handler(st, eng.lazy_delivery)
+        eng.handlers.append(self._hearing(r, h) if self.share else h)
+        self.seen.append({})
         eng.goal.append(v)
         eng.alive.append(True)
         x, y = eng._xy[v]
@@ -184,7 +201,46 @@ class OpenWorld:
         if changed:
             self.known[a] = self.map.learn(mine, changed)
             self.engine.strategies[a].graph = self.map.view(self.known[a])
+            if self.share:
+                seen = self.seen[a]
+                data = []
+                for e in changed:
+                    seen[e] = t
+                    closed, factor = self.map.edge_state(e)
+                    data.append((e[0], e[1], closed, factor, t))
+                self.engine.bus.send(a, [Message(a, MAP_MESSAGE, tuple(data))], t)
             self._tell(a, t, changed)
+
+    def _hearing(self, a: int, inner: Any) -> Any:
+        """Robot ``a``'s delivery handler with ``map`` messages applied to its map (shared)."""
+        def deliver(msg: Message, t: float) -> list[Message] | None:
+            if msg.kind != MAP_MESSAGE:
+                return inner(msg, t)
+            return self._hear(a, msg.data, t)
+        return deliver
+
+    def _hear(self, a: int, data: tuple, t: float) -> list[Message] | None:
+        """Adopt the edge states in ``data`` newer than what robot ``a`` knows; its replies."""
+        eng = self.engine
+        if not eng.alive[a]:
+            return None
+        seen, state, changed = self.seen[a], self.known[a], []
+        for u, v, closed, factor, t_obs in data:
+            e = (u, v)
+            if t_obs <= seen.get(e, -1.0):
+                continue
+            seen[e] = t_obs
+            if self.map.edge_state(e, state) != (closed, factor):
+                state = _with(state, e, (closed, factor))
+                changed.append(e)
+        if not changed:
+            return None
+        self.known[a] = state
+        st = eng.strategies[a]
+        st.graph = self.map.view(state)
+        out = st.on_graph_change(t, changed)
+        eng._take_wakeups(a)
+        return out or None
 
     def _last_leg(self, a: int) -> int:
         legs = self.engine._legs
@@ -274,4 +330,4 @@ class OpenWorld:
         return {"events": [event_to_dict(e) for e in self.events],
                 "team": team.to_columns(),
                 "edge_timeline": EdgeTimeline.from_events(self.events).to_rows(),
-                "graph_knowledge": "local" if self.local else "global"}
+                "graph_knowledge": self.knowledge}

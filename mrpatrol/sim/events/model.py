@@ -27,9 +27,11 @@ from mrpatrol.errors import ConfigError
 #: How robots learn of map changes (closures, openings, slow-downs):
 #: ``"global"`` — every robot's map is the true map at once (the paper's "belief equal to the
 #: true state"); ``"local"`` — a robot learns of a change to an edge when it reaches one of
-#: its endpoints and may pass it on in messages. Robot fails and joins are never global.
-GraphKnowledge: TypeAlias = Literal["global", "local"]
-GRAPH_KNOWLEDGE_CHOICES: tuple[str, ...] = ("global", "local")
+#: its endpoints; ``"shared"`` — local, and a robot broadcasts what it saw itself in a
+#: ``"map"`` message (subject to the comm model, counted as a message) that updates the
+#: receivers' maps. Robot fails and joins are never global.
+GraphKnowledge: TypeAlias = Literal["global", "local", "shared"]
+GRAPH_KNOWLEDGE_CHOICES: tuple[str, ...] = ("global", "local", "shared")
 DEFAULT_GRAPH_KNOWLEDGE: GraphKnowledge = "global"
 
 #: Fixed tag mixed with the run's seed for attrition draws: SeedSequence([seed, tag, i]) for

@@ -203,9 +203,11 @@ def idleness_around_change(curves: dict[str, dict[str, tuple[np.ndarray, np.ndar
     """Normalised mean idleness over time, one panel per map, one line per strategy.
 
     ``curves[map][strategy] = (t, y)``; every time in ``changes`` is marked by a dashed line,
-    and ``y = 1`` (the reference level named by ``how``) by a dotted one.
+    and ``y = 1`` (the reference level named by ``how``) by a dotted one. A panel whose lines
+    reach 6× the reference gets a log y axis; strategies past the palette's length are dashed.
     """
     style = _style(order)
+    dashes = {s: "-" if i < len(PALETTE) else (0, (4, 1.5)) for i, s in enumerate(order)}
     t_max = max(float(t[-1]) for per in curves.values() for t, _ in per.values())
     unit, scale = ("h", 3600.0) if t_max >= 7200 else ("min", 60.0)
     ncols = min(4, len(maps))
@@ -218,11 +220,16 @@ def idleness_around_change(curves: dict[str, dict[str, tuple[np.ndarray, np.ndar
                 if s not in curves[m]:
                     continue
                 t, y = curves[m][s]
-                ax.plot(t / scale, y, color=style[s][0], linewidth=1.1, label=titles[s])
+                ax.plot(t / scale, y, color=style[s][0], linestyle=dashes[s], linewidth=1.1,
+                        label=titles[s])
             for a in changes:
                 ax.axvline(a / scale, color="0.3", linestyle="--", linewidth=0.9, zorder=0)
             ax.axhline(1.0, color="0.5", linestyle=":", linewidth=0.8, zorder=0)
-            ax.set_ylim(bottom=0)
+            top = max((float(np.nanmax(y)) for _, y in curves[m].values() if len(y)), default=1.0)
+            if top >= 6.0:
+                _log_y(ax)
+            else:
+                ax.set_ylim(bottom=0)
             ax.set_title(map_titles.get(m, m))
             ax.grid(alpha=0.3)
         for ax in axes.flat[len(maps):]:

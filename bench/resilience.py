@@ -32,12 +32,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from mrpatrol.experiments import load_results, parse_spec, run_sweep  # noqa: E402
-from mrpatrol.experiments.executors import LocalExecutor  # noqa: E402
-from mrpatrol.experiments.presets_open_world import OPEN_WORLD_STRATEGIES  # noqa: E402
-from mrpatrol.graph.spec import resolve_map  # noqa: E402
-from mrpatrol.sim.api import run_scenario  # noqa: E402
-from mrpatrol.sim.scenario import Scenario  # noqa: E402
+from mrpatrol.experiments import load_results, parse_spec, run_sweep
+from mrpatrol.experiments.executors import LocalExecutor
+from mrpatrol.experiments.presets_open_world import OPEN_WORLD_STRATEGIES
+from mrpatrol.graph.spec import resolve_map
+from mrpatrol.sim.api import run_scenario
+from mrpatrol.sim.scenario import Scenario
 
 MAP = "grid:10x10:5"
 TEAM, DURATION, CHANGE, SEEDS = 8, 7200.0, 3600.0, 3
@@ -55,8 +55,8 @@ def resilience_table(workers: int) -> tuple[str, float]:
     if report.failed:
         raise SystemExit(f"{report.failed} runs failed: {report.errors[:3]}")
     runs = df[df["role"] == "run"]
-    lines = ["| strategy | cost of change | settled cost | recovery (median, s) | recovered | mean before (s) |"
-             " mean after (s) |", "|:---|---:|---:|---:|---:|---:|---:|"]
+    lines = ["| strategy | cost of change | settled cost | recovery (median, s) | recovered "
+             "| mean before (s) | mean after (s) |", "|:---|---:|---:|---:|---:|---:|---:|"]
     for s in OPEN_WORLD_STRATEGIES:
         r = runs[runs["strategy"] == s]
         rec = r["change_recovery_time"].fillna(np.inf).median()
@@ -98,7 +98,8 @@ def event_costs(repeat: int) -> str:
         times = np.linspace(300, duration - 300, k)
         team_ev = []
         for i, t in enumerate(times):
-            team_ev += [{"kind": "fail", "at": float(t), "robot": i}, {"kind": "join", "at": float(t), "vertex": i}]
+            team_ev += [{"kind": "fail", "at": float(t), "robot": i},
+                        {"kind": "join", "at": float(t), "vertex": i}]
         edges = _edges(m, k)
         slow_ev = [{"kind": "slow", "at": float(t), "edge": list(e), "factor": 2.0}
                    for t, e in zip(times, edges, strict=True)]

@@ -158,3 +158,11 @@ def test_team_plan_sweep_joins_the_second_half(tmp_path) -> None:
         assert np.isfinite(r.cost_of_change)
     rep = runner.invoke(app, ["report", str(out)])
     assert "## Resilience" in rep.output
+
+
+def test_summary_takes_the_fresh_team_for_the_cost_of_change() -> None:
+    run, fresh = hand_trace(1, 2), hand_trace(4, 4)
+    run.events = [{"kind": "slow", "at": 1000.0, "edge": [0, 1], "factor": 2.0}]
+    s = summary(run, fresh=fresh)
+    assert s["change0_at"] == 1000.0 and s["cost_of_change"] == pytest.approx(0.6)
+    assert "cost_of_change" not in summary(run), "no fresh team, no cost"

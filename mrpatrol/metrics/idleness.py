@@ -323,7 +323,8 @@ def sampled_stats(trace: Trace, warmup: float = 0.0) -> dict[str, float]:
             "worst_idleness": float(peak.max())}
 
 
-def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) -> dict[str, Any]:
+def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0,
+            fresh: Trace | None = None) -> dict[str, Any]:
     """The headline numbers of a run (all in seconds).
 
     With ``mat`` (the run's :func:`idleness_matrix`), or when that matrix is at most
@@ -338,6 +339,10 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) ->
         The run's :func:`idleness_matrix`, if already built.
     warmup : float, default 0
         Seconds at the start left out of the sampled metrics.
+    fresh : Trace, optional
+        For a run with events: the fresh-team run to compare with (docs/open-world.md,
+        "Cost of the change"); adds ``cost_of_change`` and ``settled_cost_of_change`` of
+        the first change.
 
     Returns
     -------
@@ -371,7 +376,7 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) ->
     iv = interval_stats(trace)
     return {
         **idle,
-        **_change_summary(trace, mat),
+        **_change_summary(trace, mat, fresh),
         "interval_mean_idleness": iv["interval_mean"],
         "n_visits": trace.n_visits,
         "sim_seconds": trace.duration,
@@ -382,14 +387,19 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) ->
     }
 
 
-def _change_summary(trace: Trace, mat: np.ndarray | None) -> dict[str, Any]:
+def _change_summary(trace: Trace, mat: np.ndarray | None, fresh: Trace | None = None) -> dict[str, Any]:
     """``n_events`` and the flattened per-change metrics of an open-world run ({} if static)."""
     events = getattr(trace, "events", None)
     if not events:
         return {}
-    from mrpatrol.metrics.resilience import change_metrics, flatten_change_metrics
+    from mrpatrol.metrics.resilience import change_metrics, flatten_change_metrics, run_resilience
 
     times = np.unique(np.asarray([float(e["at"]) for e in events]))
     if mat is None:
         mat = idleness_matrix(trace)
-    return {"n_events": len(events), **flatten_change_metrics(change_metrics(mat, times))}
+    rows = change_metrics(mat, times)
+    out = {"n_events": len(events), **flatten_change_metrics(rows)}
+    if fresh is not None:
+        res = run_resilience(mat, rows, idleness_matrix(fresh))
+        out.update(cost_of_change=res["cost_of_change"], settled_cost_of_change=res["settled_cost_of_change"])
+    return out

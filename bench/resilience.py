@@ -8,12 +8,13 @@ of the 4 survivors from their own starts; 1 = no cost), its settled variant (las
 of the hour after) and the median recovery time (docs/open-world.md).
 
 Part 2 times single CR runs (best of ``--repeat``), to show that a run without events takes
-the static engine's path (an event at the very end, which changes nothing, builds the open
+the static engine's path (a fail at the very end, which changes nothing, builds the open
 world: the difference is its set-up cost) and what one event of each kind costs: the extra
 time of a run with ``k`` events over the same run with none, divided by ``k``, on a small
-and a 9 × larger map. A fail or join costs O(team + messages in flight); a map event builds
-one masked view of the map (O(E)) and the routing on it recomputes shortest paths once per
-new map state — so per-event cost grows with the map for map events and not for team events.
+and a 9 × larger map. A fail or join costs O(team + messages in flight), whatever the map;
+a map event builds one masked view of the map (O(E) numpy) and the routing on it recomputes
+the shortest paths of the new map state once (dense Dijkstra, O(V·E log V)) — so the cost of
+a map event grows with the whole map, not with the changed part (docs/open-world.md).
 
     python bench/resilience.py            # about 1-3 min on 2 free cores
     python bench/resilience.py --workers 1 --repeat 5
@@ -88,13 +89,12 @@ def _edges(map_spec: str, k: int) -> list[tuple[int, int]]:
 
 def event_costs(repeat: int) -> str:
     duration, team, k = 3600.0, 8, 20
-    lines = ["| map | vertices | run, no events (s) | + 1 event at the end (s) | per fail+join pair (ms) |"
+    lines = ["| map | vertices | run, no events (s) | + a fail at the end (s) | per fail+join pair (ms) |"
              " per slow (ms) | per close+open pair (ms) |", "|:---|---:|---:|---:|---:|---:|---:|"]
     for m in ("grid:10x10:5", "grid:30x30:5"):
         base = dict(map=m, strategy="cr", n_agents=team, duration=duration, seed=0)
         t_static = _time(Scenario(**base), repeat)
-        t_end = _time(Scenario(**base, events=[{"kind": "slow", "at": duration, "edge": _edges(m, 1)[0],
-                                                "factor": 2.0}]), repeat)
+        t_end = _time(Scenario(**base, events=[{"kind": "fail", "at": duration, "robot": 0}]), repeat)
         times = np.linspace(300, duration - 300, k)
         team_ev = []
         for i, t in enumerate(times):

@@ -71,6 +71,7 @@ def resilience_table(workers: int) -> tuple[str, float]:
 
 def _time(sc: Scenario, repeat: int) -> float:
     g = resolve_map(sc.map)
+    run_scenario(sc, graph=g)   # warm: the map's shortest paths are cached on the graph
     best = np.inf
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -88,7 +89,7 @@ def _edges(map_spec: str, k: int) -> list[tuple[int, int]]:
 
 
 def event_costs(repeat: int) -> str:
-    duration, team, k = 3600.0, 8, 20
+    duration, team, k = 10800.0, 8, 20
     lines = ["| map | vertices | run, no events (s) | + a fail at the end (s) | per fail+join pair (ms) |"
              " per slow (ms) | per close+open pair (ms) |", "|:---|---:|---:|---:|---:|---:|---:|"]
     for m in ("grid:10x10:5", "grid:30x30:5"):
@@ -117,7 +118,7 @@ def event_costs(repeat: int) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     load = os.getloadavg()[0]
     table, wall = resilience_table(args.workers)
@@ -125,7 +126,7 @@ def main() -> None:
           f"{len(OPEN_WORLD_STRATEGIES) * SEEDS * 2} runs in {wall:.0f} s on {args.workers} workers, "
           f"load {load:.1f})\n")
     print(table)
-    print(f"\n## Run time of a 1 h CR run, {8} robots, with and without events "
+    print(f"\n## Run time of a 3 h CR run, {8} robots, with and without events "
           f"(best of {args.repeat}; 20 events of each kind)\n")
     print(event_costs(args.repeat))
     print(f"\nload average at the end: {os.getloadavg()[0]:.1f} (2-core machine shared with other jobs)")

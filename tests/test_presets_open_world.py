@@ -167,3 +167,14 @@ def test_runs_whose_team_all_fails_have_no_baseline() -> None:
                                    {"kind": "fail", "at": 100, "robot": 1}], []]})
     runs = plan(spec).runs
     assert len(runs) == 2 and all(r.baseline is None for r in runs), [r.baseline for r in runs]
+
+
+def test_each_duration_gets_its_own_window_and_event_check() -> None:
+    spec = parse_spec({"maps": ["grid:4x4:5"], "agents": [2], "strategies": ["cr"], "baseline": "fresh_team",
+                       "duration": [600, 1200], "events": [[{"kind": "fail", "at": 300, "robot": 0}]]})
+    windows = sorted(r.window for r in plan(spec).runs)
+    assert windows == [(300.0, 600.0), (300.0, 1200.0)], windows
+    late = parse_spec({"maps": ["grid:4x4:5"], "agents": [2], "strategies": ["cr"],
+                       "duration": [1200, 600], "events": [[{"kind": "fail", "at": 900, "robot": 0}]]})
+    with pytest.raises(ConfigError, match="events of map"):
+        plan(late)

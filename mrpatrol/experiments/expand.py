@@ -291,7 +291,7 @@ def _prepared(spec: SweepSpec, m: _Map, sc: Scenario, k: int,
               worlds: dict[Any, Any]) -> tuple[list[int], tuple[float, float]]:
     """Validate the run's events; (the fresh team's starts after the first change, its window)."""
     key = ("events", tuple(sc.starts) if isinstance(sc.starts, list) else sc.starts, sc.poses_file,
-           sc.n_agents, sc.seed, tuple(sc.events))
+           sc.n_agents, sc.seed, sc.duration, tuple(sc.events))
     if key in worlds:
         return worlds[key]
     try:

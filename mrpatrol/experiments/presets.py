@@ -10,6 +10,11 @@
   weight 5 (1,560 runs).
 * ``mixed`` (issue 13): the same maps, teams and strategies, homogeneous (1 m/s) against
   ``speed: mixed`` (the last half of the team at 0.5 m/s) (1,560 runs).
+* ``resilience``, ``reinforce`` (and their ``-quick`` variants): the open-world presets of
+  :mod:`mrpatrol.experiments.presets_open_world` (half the team fails / joins at 1 h).
+
+A preset entry may give its own ``maps`` and ``agents`` (else the paper's) and any other
+sweep-spec key (``events``, ``team_plan``, ``baseline``).
 
 The maps are looked up by name in ``maps_dir``: ``--maps-dir``, else the first directory
 of :func:`mrpatrol.graph.spec.map_search_dirs` holding them all (``$MRPATROL_MAPS``, then
@@ -24,6 +29,7 @@ from typing import Any
 from mrpatrol.errors import ConfigError
 from mrpatrol.graph.spec import map_search_dirs
 
+from .presets_open_world import OPEN_WORLD_PRESETS
 from .spec import SweepSpec, parse_spec
 
 PAPER_MAPS = ("grid", "example", "cumberland", "DIAG_floor1")
@@ -62,6 +68,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "agents": list(PRIORITY_TEAMS), "runs": 3, "duration": 7200, "loss": [0.0],
         "speed": [1.0, "mixed"],
     },
+    **OPEN_WORLD_PRESETS,
 }
 
 
@@ -90,7 +97,7 @@ def preset_spec(name: str, weights: dict[str, str | Path] | None = None,
         if entry["name"] in weights:
             entry["weights"] = str(Path(weights[entry["name"]]).resolve())
         strategies.append(entry)
-    data = {**base, "strategies": strategies, "maps": list(PAPER_MAPS),
-            "agents": list(base.get("agents", PAPER_TEAMS)), "seed": seed, "preset": name,
+    data = {"maps": list(PAPER_MAPS), "agents": list(PAPER_TEAMS),
+            **base, "strategies": strategies, "seed": seed, "preset": name,
             "maps_dir": str(find_maps_dir(maps_dir))}
     return parse_spec(data, base_dir=Path.cwd(), source=f"preset {name}")

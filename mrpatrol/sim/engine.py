@@ -235,8 +235,11 @@ class Engine:
                 raise ConfigError(f"starts: vertex {v} is outside 0..{graph.n_vertices - 1}")
         self.speeds = resolve_speeds(speed, n_agents, join_speed)
         check_run_values(duration, self.speeds.slowest, speed_noise)
-        if graph_knowledge not in ("global", "local"):
-            raise ConfigError(f"graph_knowledge: {graph_knowledge!r} is not one of global, local")
+        from mrpatrol.sim.events.model import GRAPH_KNOWLEDGE_CHOICES
+
+        if graph_knowledge not in GRAPH_KNOWLEDGE_CHOICES:
+            raise ConfigError(f"graph_knowledge: {graph_knowledge!r} is not one of "
+                              f"{', '.join(GRAPH_KNOWLEDGE_CHOICES)}")
         self.graph = graph
         self.seed = int(seed)
         self.strategy_cls, self.params = strategy_cls, params

@@ -12,9 +12,9 @@ the static engine's path (a fail at the very end, which changes nothing, builds 
 world: the difference is its set-up cost) and what one event of each kind costs: the extra
 time of a run with ``k`` events over the same run with none, divided by ``k``, on a small
 and a 9 × larger map. A fail or join costs O(team + messages in flight), whatever the map;
-a map event builds one masked view of the map (O(E) numpy) and the routing on it recomputes
-the shortest paths of the new map state once (dense Dijkstra, O(V·E log V)) — so the cost of
-a map event grows with the whole map, not with the changed part (docs/open-world.md).
+a map event builds one masked view of the map (O(E) numpy) and repairs the shortest paths
+of the last solved state: only the sources whose trees the changed edge touches are solved
+again (Dijkstra, O(E log V) each) — on a grid that is 20–60 % of them (docs/open-world.md).
 
     python bench/resilience.py            # about 1-3 min on 2 free cores
     python bench/resilience.py --workers 1 --repeat 5

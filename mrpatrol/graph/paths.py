@@ -2,6 +2,15 @@
 
 DESIGN.md asks that a 10,000-vertex graph never needs an N × N matrix; below
 ``dense_limit`` vertices the full matrices are cheaper than any cache.
+
+**Changed maps** (open-world runs, :mod:`mrpatrol.sim.world`): the paths of a map that
+differs from an already solved one in a few edges are repaired, not recomputed
+(:meth:`ShortestPaths.derive`). A source's shortest-path tree is kept when it uses no
+edge that got longer (or closed) and no edge that got shorter (or opened) offers either
+endpoint a path at most as long as the one it has; every other source is solved again
+with the same Dijkstra. The kept rows are the ones a full recomputation would give, so the
+result is the same arrays, bit for bit (a property test compares them), at the cost of the
+sources the change touches.
 """
 
 from __future__ import annotations
@@ -30,12 +39,51 @@ class ShortestPaths:
         self.max_rows = max_rows
         self._rows: OrderedDict[int, tuple[np.ndarray, np.ndarray]] = OrderedDict()
         self._ecc: dict[int, float] = {}
+        #: (solved paths of a nearby map, its changed edges) to repair from; see :meth:`derive`
+        self._parent: tuple[ShortestPaths, list[tuple[int, int, float, float]]] | None = None
+        #: how many sources the last repair solved again (None: solved from scratch)
+        self.repaired_sources: int | None = None
+
+    def derive(self, parent: ShortestPaths, changed: list[tuple[int, int, float, float]]) -> None:
+        """Compute this map's dense tables, when first needed, by repairing ``parent``'s.
+
+        ``changed`` lists the edges whose length differs between the parent's map and this
+        one as ``(u, v, old_length, new_length)``, ``inf`` for a closed edge. Only dense
+        tables are repaired, and only if the parent's are already computed; otherwise this
+        is a no-op and the tables are computed from scratch as usual.
+        """
+        if self.dense and parent.dense and "_dense" in parent.__dict__:
+            self._parent = (parent, list(changed))
 
     # ----------------------------------------------------------------- dense data
     @cached_property
     def _dense(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._parent is not None:
+            parent, changed = self._parent
+            self._parent = None  # the parent's tables may be freed from now on
+            return self._repair(*parent._dense, changed)
         dist, pred = csgraph.dijkstra(self.graph.csr, directed=False, return_predecessors=True)
         return dist, pred.astype(np.int32)
+
+    def _repair(self, dist: np.ndarray, pred: np.ndarray,
+                changed: list[tuple[int, int, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+        """The parent's ``(dist, pred)`` with every source the changes touch solved again."""
+        touched = np.zeros(len(dist), dtype=bool)
+        for u, v, old, new in changed:
+            if new > old:  # longer or closed: the sources whose tree uses the edge
+                touched |= (pred[:, v] == u) | (pred[:, u] == v)
+            elif new < old:  # shorter or opened: the sources it offers a path no longer
+                du, dv = dist[:, u], dist[:, v]
+                touched |= ((du + new <= dv) & np.isfinite(du)) | ((dv + new <= du) & np.isfinite(dv))
+        sources = np.flatnonzero(touched)
+        self.repaired_sources = len(sources)
+        if not len(sources):
+            return dist, pred
+        dist, pred = dist.copy(), pred.copy()
+        d, p = csgraph.dijkstra(self.graph.csr, directed=False, indices=sources, return_predecessors=True)
+        dist[sources] = d
+        pred[sources] = p
+        return dist, pred
 
     @cached_property
     def matrix(self) -> np.ndarray:

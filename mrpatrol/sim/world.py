@@ -11,12 +11,16 @@ closes and reopens) costs nothing.
 Cost of a change (docs/open-world.md "Engine"): a new state builds a new CSR by masking
 the map's arrays — O(E) numpy work, no Python loop over edges — and the view's cached
 properties (adjacency, shortest paths, local views) start empty and are computed lazily on
-first use, as NetworkX resets its cached properties; shortest paths are therefore
-recomputed once per new state, not incrementally per changed edge.
+first use, as NetworkX resets its cached properties. The shortest paths of a new state are
+repaired from those of the nearest state already solved (fewest differing edges): only the
+sources whose shortest-path trees the changed edges touch are solved again
+(:meth:`mrpatrol.graph.paths.ShortestPaths.derive`), with the same result as a full
+recomputation.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 
 import numpy as np
@@ -75,7 +79,31 @@ class WorldMap:
         g = self._views.get(key)
         if g is None:
             g = self._views[key] = self._build(key)
+            self._link_paths(key, g)
         return g
+
+    def _length(self, state: MapState, edge: EdgeKey) -> float:
+        closed, f = dict(state).get(edge, (False, 1.0))
+        return math.inf if closed else self.base.adjacency_lengths[edge[0]][edge[1]] * f
+
+    def _link_paths(self, state: MapState, view: PatrolGraph) -> None:
+        """Let ``view``'s shortest paths be repaired from the solved state nearest to ``state``."""
+        target = dict(state)
+        best: tuple[int, MapState] | None = None
+        for other, g in self._views.items():
+            if other == state or "_dense" not in g.paths.__dict__:
+                continue
+            d = dict(other)
+            n_diff = sum(1 for e in target.keys() | d.keys() if target.get(e) != d.get(e))
+            if best is None or n_diff < best[0]:
+                best = (n_diff, other)
+        if best is None:
+            return
+        other = best[1]
+        d = dict(other)
+        changed = [(u, v, self._length(other, (u, v)), self._length(state, (u, v)))
+                   for (u, v) in sorted(target.keys() | d.keys()) if target.get((u, v)) != d.get((u, v))]
+        view.paths.derive(self._views[other].paths, changed)
 
     def _build(self, state: MapState) -> PatrolGraph:
         base, src, dst = self.base, self._src, self.base.indices

@@ -107,7 +107,8 @@ def test_a_new_field_becomes_option_sweep_key_and_column_without_other_edits() -
     res = runner.invoke(cli, ["--graph-knowledge", "local", "-k", "3"])
     assert res.exit_code == 0, res.output
     assert seen["graph_knowledge"] == "local" and seen["n_agents"] == 3 and "events" in seen
-    assert "What robots know of graph changes." in runner.invoke(cli, ["--help"]).output
+    helptext = " ".join(runner.invoke(cli, ["--help"]).output.replace("│", " ").split())  # any wrapping
+    assert "What robots know of graph changes." in helptext
 
 
 def test_scenario_ids_are_unchanged_by_the_refactoring() -> None:

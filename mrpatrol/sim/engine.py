@@ -54,15 +54,19 @@ START, DELIVER, ARRIVE, TIMER = -1, 0, 1, 2
 #: world events (a robot fails or joins, an edge closes, opens or slows down): before
 #: everything else of their instant, the t = 0 start included (docs/open-world.md)
 WORLD = -2
+#: mixed with the seed for the radio model's rng (``comm=``): SeedSequence([seed, CHANNEL_TAG]),
+#: so that a model leaves every other draw of the run where it was
+CHANNEL_TAG = 0x12C0
 STAY_SECONDS = 1.0  # a robot whose goal is its current vertex decides again after this,
 #                    unless its strategy asked for another time with ``stay_until``
 
 
 class CommBus:
-    """Broadcast channel with per-receiver (or per-message) loss, range and delay."""
+    """Broadcast channel with per-receiver (or per-message) loss, range and delay, and
+    optionally a radio model (:mod:`mrpatrol.sim.channels`) deciding each copy."""
 
     def __init__(self, engine: Engine, loss: float, loss_mode: str, comm_range: float | None,
-                 delay: float, rng: random.Random) -> None:
+                 delay: float, rng: random.Random, channel: Any = None) -> None:
         self.engine = engine
         self.loss = loss
         self.per_message = loss_mode == "per_message"
@@ -73,8 +77,11 @@ class CommBus:
         self.sent = [0] * n
         self.delivered = [0] * n
         self.lost = [0] * n
+        #: the radio model (``comm=``), applied after range and before loss; None: ideal
+        self.channel = channel
+        self.channel_xy = channel is not None and channel.name != "gilbert_elliott"
         #: lossless, unlimited, instantaneous: broadcasts skip all filtering
-        self.ideal = loss == 0.0 and comm_range is None and delay == 0.0
+        self.ideal = loss == 0.0 and comm_range is None and delay == 0.0 and channel is None
         #: robots that failed (open-world runs): never receivers, counted as lost
         self.dead: set[int] = set()
         self.lazy = engine.lazy_delivery and all(st.lazy_messages for st in engine.strategies)
@@ -137,6 +144,8 @@ class CommBus:
                     kept.append(r)
             self.lost[s] += len(recips) - len(kept)
             recips = kept
+        if self.channel is not None and recips:
+            recips = self._radio(s, recips, t)
         loss = self.loss
         if loss > 0.0 and recips:
             n0 = len(recips)
@@ -157,6 +166,20 @@ class CommBus:
             when = t + self.delay
             for r in recips:
                 eng.schedule(when, DELIVER, r, m)
+
+    def _radio(self, s: int, recips: Sequence[int], t: float) -> list[int]:
+        """The copies the radio model delivers (its own counts; losses also in ``lost``)."""
+        eng = self.engine
+        if self.channel_xy:
+            pos = eng.position
+            sxy = pos(s, t)
+            rxy = np.array([pos(r, t) for r in recips], dtype=float)
+        else:
+            sxy, rxy = (0.0, 0.0), np.zeros((len(recips), 2))
+        ok = self.channel.deliver_many(s, recips, t, sxy, rxy)
+        kept = [r for r, k in zip(recips, ok.tolist(), strict=True) if k]
+        self.lost[s] += len(recips) - len(kept)
+        return kept
 
 
 #: What happens when an event fires: ``handler(agent, time, payload)``.
@@ -194,6 +217,14 @@ class Engine:
         lazy_delivery: bool = True,
         events: Sequence[Any] = (),
         graph_knowledge: str = "global",
+        motion: str = "point",
+        dt: float = 1.0,
+        kinematic: dict[str, Any] | None = None,
+        visits: str = "all",
+        interference: bool = False,
+        interference_params: dict[str, Any] | None = None,
+        comm: str = "ideal",
+        comm_params: dict[str, Any] | None = None,
     ) -> None:
         """Build one run (nothing runs before :meth:`run` or :meth:`advance`).
 
@@ -215,6 +246,9 @@ class Engine:
             expanded, in application order). Empty: the static engine, unchanged.
         graph_knowledge : {"global", "local"}
             What robots know of map changes (docs/open-world.md).
+        motion, dt, kinematic, visits, interference, interference_params, comm, comm_params
+            The realism options of issue 12 (docs/realism.md), as in the Scenario. At their
+            defaults the engine runs exactly the point model's code.
         """
         if len(starts) != n_agents:
             raise ConfigError(f"starts: {len(starts)} vertices for {n_agents} agents")
@@ -246,8 +280,26 @@ class Engine:
             st.bind(ctx)
         self.lazy_delivery = lazy_delivery
         self.handlers = [_handler(s, lazy_delivery) for s in self.strategies]
+        #: the realism part (issue 12; None for the point model with ideal visits)
+        self.realism: Any = None
+        if motion != "point" or visits != "all" or interference or kinematic or interference_params:
+            if events:
+                raise ConfigError("events (fail/join/close/...) cannot be combined with motion, visits "
+                                  "or interference options yet; leave those at their defaults")
+            from mrpatrol.sim.realism import Realism
+
+            self.realism = Realism(self, motion, dt, kinematic or {}, visits, interference,
+                                   interference_params or {})
+        channel = None
+        if comm != "ideal" or comm_params:
+            from mrpatrol.sim.channels import make_channel
+
+            channel = make_channel(comm, n_agents, random.Random(int(np.random.SeedSequence(
+                [self.seed, CHANNEL_TAG]).generate_state(1)[0])), graph=graph, params=comm_params)
+        #: point legs are tracked for positions (range, radio models, interference)
+        self.needs_positions = bool(interference) or comm in ("path_loss", "line_of_sight")
         self.bus = CommBus(self, loss, loss_mode, comm_range, delay,
-                           random.Random(int(comm_ss.generate_state(1)[0])))
+                           random.Random(int(comm_ss.generate_state(1)[0])), channel)
         self._heap: list[tuple] = []
         self._seq = 0  # the tie-breaker of equal keys: scheduling order
         self.goal = list(self.starts)
@@ -270,8 +322,11 @@ class Engine:
         self.pending: list[tuple[int, int, float]] = []
         #: the finished run's Trace, None before the end
         self.result: Trace | None = None
-        self._depart = self._motion()
         self._fire: dict[int, EventHandler] = {START: self._fire_start, TIMER: self._fire_timer}
+        self._depart = self._motion() if self.realism is None or self.realism.motion == "point" \
+            else self.realism.depart()
+        if self.realism is not None:
+            self.realism.install()
         #: False for a robot that failed (open-world runs); indexed by robot id
         self.alive = [True] * n_agents
         #: the open-world part (None for static runs: they run exactly the static engine)
@@ -437,7 +492,7 @@ class Engine:
         direct_cache, direct_ok = self._direct, self._direct_ok
         speed, noise, gauss = self.speed, self.speed_noise, self.motion_rng.gauss
         push = heapq.heappush
-        track_legs = self.bus.range2 is not None
+        track_legs = self.bus.range2 is not None or self.needs_positions
 
         def depart(a: int, v: int, t: float) -> None:
             gl = goal[a]
@@ -583,6 +638,8 @@ class Engine:
 
     def _trace(self) -> Trace:
         visits, legs = self.visits, self._legs
+        if self.realism is not None and self.realism.visits == "goals":
+            visits = [x for x in visits if x[3]]  # passed vertices are not visits
         n = len(self.strategies)  # possible agents: the initial team and every robot that joined
         if visits:
             vt, va, vv, vg = (np.array(c) for c in zip(*visits, strict=True))
@@ -603,7 +660,18 @@ class Engine:
             messages_sent=np.asarray(self.bus.sent), messages_delivered=np.asarray(self.bus.delivered),
             messages_lost=np.asarray(self.bus.lost),
             **(self.world.trace_fields() if self.world else {}),
+            **({"realism": self._realism_fields()} if self.realism or self.bus.channel else {}),
         )
+
+    def _realism_fields(self) -> dict[str, Any]:
+        """The Trace's ``realism`` entry: interference counts, radio-model counts."""
+        out: dict[str, Any] = {}
+        mon = self.realism.monitor if self.realism is not None else None
+        if mon is not None:
+            out["interferences"] = mon.counts.tolist()
+        if self.bus.channel is not None:
+            out["comm"] = self.bus.channel.stats()
+        return out
 
 
 def _handler(strategy: Strategy, lazy: bool = True) -> Callable[[Message, float], list[Message] | None]:

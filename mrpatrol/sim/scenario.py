@@ -114,6 +114,44 @@ def _events(value: Any) -> Any:
         raise ValueError(str(exc)) from None
 
 
+Motion = Literal["point", "kinematic", "stepped"]
+CommModel = Literal["ideal", "gilbert_elliott", "path_loss", "line_of_sight"]
+KeyValues = dict[str, Any] | None
+_KV_CLI = list[str] | None  # a repeatable KEY=VALUE option
+
+
+def parse_key_values(value: Any) -> Any:
+    """``["k=v", ...]`` or ``"k=v,k2=v2"`` → a dict with numbers, booleans and ``null``
+    parsed (``p_gb=0.2`` → {"p_gb": 0.2}); empty (None, {}, []) → None; a dict passes to pydantic."""
+    if value is None or (isinstance(value, dict | list | tuple | str) and not value):
+        return None
+    if isinstance(value, str):
+        value = [x for x in value.split(",") if x.strip()]
+    if isinstance(value, list) and all(isinstance(x, str) for x in value):
+        out: dict[str, Any] = {}
+        for item in value:
+            key, eq, raw = item.partition("=")
+            if not eq or not key.strip():
+                raise ValueError(f"{item!r} is not KEY=VALUE")
+            out[key.strip()] = _scalar(raw.strip())
+        return out
+    return value
+
+
+def _scalar(raw: str) -> Any:
+    low = raw.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    if low in ("null", "none"):
+        return None
+    for typ in (int, float):
+        try:
+            return typ(raw)
+        except ValueError:
+            pass
+    return raw
+
+
 class Scenario(BaseModel):
     """One run: map, strategy and its parameters, team, starts, motion, communication, seed.
 
@@ -172,6 +210,33 @@ class Scenario(BaseModel):
     graph_knowledge: Annotated[GraphKnowledge, Knob("--graph-knowledge", report=False)] = Field(
         DEFAULT_GRAPH_KNOWLEDGE, description="What robots know of map changes: global (the true map "
                                              "at once) or local (learnt at an edge's endpoints).")
+    # --- realism (#12): motion, goal-only visits, interference, radio models (docs/realism.md)
+    motion: Annotated[Motion, Knob("--motion")] = Field(
+        "point", description="Robot motion: point (constant speed), kinematic (patrolling_sim's move_base: "
+                             "accelerate, stop at goals, turn in place) or stepped (MAGESim, step --dt).")
+    dt: Annotated[float, Knob("--dt", sweep="scalar", report=False), Finite] = Field(
+        1.0, gt=0, description="Time step of motion=stepped in seconds (MAGESim's timestep).")
+    kinematic: Annotated[KeyValues, Knob("--kinematic-param", cli_type=_KV_CLI, sweep="scalar", report=False),
+                         BeforeValidator(parse_key_values)] = Field(
+        None, description="Kinematic settings KEY=VALUE (max_vel_x, acc_lim_x, max_rot_vel, "
+                          "acc_lim_th, xy_goal_tolerance, ...; docs/realism.md).")
+    visits: Annotated[Literal["all", "goals"], Knob("--visits")] = Field(
+        "all", description="What counts as a visit: all vertices reached, or goals only (patrolling_sim's "
+                           "monitor; strategies then hear of goals only).")
+    interference: Annotated[bool, Knob("--interference")] = Field(
+        False, description="Robots within 2 m stop 0.5 s and re-send their goal (patrolling_sim).")
+    interference_params: Annotated[KeyValues, Knob("--interference-param", cli_type=_KV_CLI, sweep="scalar",
+                                                   report=False), BeforeValidator(parse_key_values)] = Field(
+        None, description="Interference rule KEY=VALUE (distance, cooldown, stop, max_resends, "
+                          "lower_ids_only, check_period).")
+    comm: Annotated[CommModel, Knob("--comm")] = Field(
+        "ideal", description="Radio model on top of loss/range/delay: ideal, gilbert_elliott (bursty "
+                             "loss), path_loss (log-distance) or line_of_sight (needs a floor plan).")
+    comm_params: Annotated[KeyValues, Knob("--comm-param", cli_type=_KV_CLI),
+                           BeforeValidator(parse_key_values)] = Field(
+        None, description="Parameters of the --comm model, KEY=VALUE (p_gb=0.2, exponent=3.5, ...; "
+                          "docs/realism.md).")
+    # --- end realism (#12)
 
     # ---------------------------------------------------------------- validation
     def __init__(self, **data: Any) -> None:
@@ -233,6 +298,9 @@ class Scenario(BaseModel):
             d["events"] = [event_to_dict(e) for e in self.events]
         if self.graph_knowledge == DEFAULT_GRAPH_KNOWLEDGE:
             del d["graph_knowledge"]
+        for name, default in REALISM_DEFAULTS.items():  # realism fields at their defaults: ids unchanged
+            if d[name] == default:
+                del d[name]
         return d
 
     def scenario_id(self) -> str:
@@ -318,3 +386,10 @@ def _content_key(value: str) -> str:
 def _file_digest(path: str, mtime_ns: int, size: int) -> str:
     """Content hash, memoised while the file is unchanged (a sweep hashes each file often)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+#: the realism fields (#12) and their defaults, left out of :meth:`Scenario.canonical` when
+#: at the default so that every scenario id from before them stays the same
+REALISM_DEFAULTS: dict[str, Any] = {"motion": "point", "dt": 1.0, "kinematic": None, "visits": "all",
+                                    "interference": False, "interference_params": None, "comm": "ideal",
+                                    "comm_params": None}

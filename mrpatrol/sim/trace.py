@@ -106,6 +106,9 @@ class Trace:
     #: open-world runs: ``EdgeTimeline.to_rows()``
     edge_timeline: list[dict[str, Any]] = field(default_factory=list)
     graph_knowledge: str = "global"
+    #: realism runs (issue 12): ``interferences`` (per robot) and ``comm`` (the radio model's
+    #: ``Channel.stats()``) when those options were on; empty otherwise
+    realism: dict[str, Any] = field(default_factory=dict)
 
     def team_timeline(self) -> Any:
         """The run's :class:`~mrpatrol.sim.events.TeamTimeline` (every robot alive
@@ -236,6 +239,8 @@ class Trace:
                     ("lost", self.messages_lost))},
             }
             files = list(TRACE_FILES)
+            if self.realism:
+                meta["realism"] = self.realism
             if self.events:
                 meta["events"] = self.events
                 meta["graph_knowledge"] = self.graph_knowledge
@@ -330,7 +335,8 @@ class Trace:
             messages_delivered=None if msgs.get("delivered") is None
             else np.asarray(msgs["delivered"]),
             messages_lost=None if msgs.get("lost") is None else np.asarray(msgs["lost"]),
-            scenario=meta.get("scenario", {}), **kw, **_open_world(d, meta, read),
+            scenario=meta.get("scenario", {}), realism=meta.get("realism", {}), **kw,
+            **_open_world(d, meta, read),
         )
 
     def equals(self, other: Trace) -> bool:

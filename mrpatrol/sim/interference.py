@@ -38,6 +38,7 @@ close in at most ``2·v_max`` — so an engine need not check every 0.2 s. Teams
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -48,7 +49,7 @@ from scipy.spatial import cKDTree
 
 from mrpatrol.errors import ConfigError
 
-__all__ = ["Interference", "InterferenceMonitor", "InterferenceParams", "brute_force_other"]
+__all__ = ["Interference", "InterferenceMonitor", "InterferenceParams", "PairScheduler", "brute_force_other"]
 
 Positions = np.ndarray | Callable[[float], np.ndarray]
 #: up to this many robots a dense distance block beats building a k-d tree
@@ -193,6 +194,11 @@ class InterferenceMonitor:
         other = int(self._other[agent])
         if other >= self.n:
             return None
+        return self.register(agent, other, t)
+
+    def register(self, agent: int, other: int, t: float) -> Interference:
+        """Count an interference of ``agent`` (with ``other``) at ``t``: cooldown, re-sends."""
+        p = self.params
         self.last[agent] = t
         self.counts[agent] += 1
         if self.resends[agent] < p.max_resends:
@@ -246,3 +252,134 @@ class InterferenceMonitor:
     def per_minute(self, duration: float) -> float:
         """Interferences per minute, as ``monitor.cpp`` prints ``Interference rate``."""
         return self.total / duration * 60.0 if duration > 0 else 0.0
+
+
+#: (x, y, speed, goal active) of every robot at a time, as four lists
+States = tuple[list[float], list[float], list[float], list[bool]]
+
+
+class PairScheduler:
+    """When to apply the rule to which pair: per-pair due times on a Verlet-style list.
+
+    A *full pass* (every ``horizon`` seconds) takes every robot's position and speed, finds
+    the pairs within ``distance + 2·v_max·horizon`` — a dense block for up to 32 robots, a
+    k-d tree (``scipy.spatial.cKDTree.query_pairs``, O(k log k + pairs)) above — applies the
+    rule to them and gives each pair the latest time it can be left alone: robots close in
+    at most ``2·v_max``, and with an acceleration limit ``accel`` robot ``i`` moving at
+    ``v_i`` covers at most ``v_i·Δ + accel·Δ²/2`` in Δ seconds, so a pair ``gap`` metres
+    beyond the distance is safe for the larger of ``gap/(2·v_max)`` and the root of
+    ``(v_i + v_j)·Δ + accel·Δ² = gap`` (never less than the check period). Pairs due
+    before the next full pass go on a heap; a *near tick* re-checks just those, with the
+    states of their two robots. Pairs farther apart cannot come within the distance before
+    the next full pass. A checker in its cooldown is due when it ends; a close pair whose
+    checker is idle (no active goal) is looked at again after one check period.
+
+    The rule is the monitor's (its counts, cooldowns and re-sends). Among several close
+    robots due at one instant, the lowest id is reported as ``other``.
+    """
+
+    def __init__(self, monitor: InterferenceMonitor, accel: float | None = None,
+                 horizon: float = 6.0) -> None:
+        if not horizon > 0:
+            raise ConfigError(f"interference horizon must be > 0 s, got {horizon}")
+        self.mon = monitor
+        self.accel = float(accel) if accel else None
+        self.horizon = float(horizon)
+        self.reach = monitor.params.distance + 2.0 * monitor.v_max * self.horizon
+        self.heap: list[tuple[float, int, int]] = []
+        self.full_due = 0.0
+        self.n_full = self.n_near = 0
+
+    def next_time(self) -> float:
+        """When the next tick is needed."""
+        return min(self.full_due, self.heap[0][0]) if self.heap else self.full_due
+
+    def tick(self, t: float, state: Callable[[int, float], tuple[float, float, float, bool]],
+             states: Callable[[float], States]) -> list[Interference]:
+        """Apply the rule to every pair due at ``t``; ``state(a, t)`` gives one robot's
+        ``(x, y, speed, active)``, ``states(t)`` all of them (for a full pass)."""
+        if t >= self.full_due:
+            return self._full(t, states(t))
+        heap = self.heap
+        due: list[tuple[int, int]] = []
+        while heap and heap[0][0] <= t:
+            _, a, i = heapq.heappop(heap)
+            due.append((a, i))
+        due.sort()
+        self.n_near += len(due)
+        cache: dict[int, tuple[float, float, float, bool]] = {}
+        hits: list[Interference] = []
+        for a, i in due:
+            sa = cache.get(a)
+            if sa is None:
+                sa = cache[a] = state(a, t)
+            si = cache.get(i)
+            if si is None:
+                si = cache[i] = state(i, t)
+            d = math.hypot(si[0] - sa[0], si[1] - sa[1])
+            h = self._pair(t, a, i, d, sa[2], si[2], sa[3])
+            if h is not None:
+                hits.append(h)
+        return hits
+
+    def _pair(self, t: float, a: int, i: int, d: float, va: float, vi: float,
+              active: bool) -> Interference | None:
+        """The rule for checker ``a`` against ``i`` at distance ``d``; re-queue the pair."""
+        mon, p = self.mon, self.mon.params
+        hit = None
+        if t - mon.last[a] >= p.cooldown and d <= p.distance and active:
+            hit = mon.register(a, i, t)
+        due = self._due(t, float(mon.last[a]), d, va, vi)
+        if due < self.full_due:
+            heapq.heappush(self.heap, (due, a, i))
+        return hit
+
+    def _due(self, t: float, last: float, d: float, va: float, vi: float) -> float:
+        p = self.mon.params
+        if t - last < p.cooldown:
+            end = last + p.cooldown
+            while end - last < p.cooldown:  # the first float at which the rule's test passes
+                end = math.nextafter(end, math.inf)
+            return end
+        gap = d - p.distance
+        if gap <= 0:
+            return t + p.check_period
+        dt = gap / (2.0 * self.mon.v_max)
+        acc = self.accel
+        if acc:
+            w = va + vi
+            q = (math.sqrt(w * w + 4.0 * acc * gap) - w) / (2.0 * acc)
+            if q > dt:
+                dt = q
+        return t + (dt if dt > p.check_period else p.check_period)
+
+    def _full(self, t: float, st: States) -> list[Interference]:
+        mon, p = self.mon, self.mon.params
+        n = mon.n
+        self.n_full += 1
+        self.full_due = t + self.horizon
+        xs, ys, vs, act = st
+        xy = np.column_stack([np.asarray(xs, dtype=float), np.asarray(ys, dtype=float)])
+        if n <= _SMALL_TEAM:
+            diff = xy[:, None, :] - xy[None, :, :]
+            dist = np.sqrt((diff * diff).sum(axis=2))
+            allowed = mon._allowed if mon._allowed is not None else mon._make_allowed()
+            me, them = np.nonzero(allowed & (dist <= self.reach))
+            d = dist[me, them]
+        else:
+            pairs = cKDTree(xy).query_pairs(self.reach, output_type="ndarray")  # lo < hi
+            lo, hi = pairs[:, 0], pairs[:, 1]
+            if p.lower_ids_only:
+                me, them = hi, lo
+            else:
+                me, them = np.concatenate([hi, lo]), np.concatenate([lo, hi])
+            d = np.hypot(xy[me, 0] - xy[them, 0], xy[me, 1] - xy[them, 1])
+        order = np.lexsort((them, me))  # checker id, then the lowest other first
+        self.heap = []
+        hits: list[Interference] = []
+        for a, i, di in zip(me[order].tolist(), them[order].tolist(), d[order].tolist(), strict=True):
+            h = self._pair(t, a, i, di, vs[a], vs[i], act[a])
+            if h is not None:
+                hits.append(h)
+        heapq.heapify(self.heap)
+        return hits

@@ -329,6 +329,43 @@ class LegPlan:
             return self.end_xy
         return (runs[0] if len(runs) == 1 else self._run_at(t)).locate(t)[0]
 
+    def state_at(self, t: float) -> tuple[float, float, float]:
+        """``(x, y, speed)`` at time ``t``: :meth:`position_at` and :meth:`speed_at` in one
+        inlined pass (the engine calls it for every robot at every interference tick)."""
+        runs = self.runs
+        r = runs[0]
+        if len(runs) > 1:
+            r = self._run_at(t)
+        elif t >= r.t_end:
+            x, y = self.end_xy
+            return x, y, 0.0
+        u = t - r.t_move
+        if u <= 0.0:
+            x, y = r.points[0]
+            return x, y, 0.0
+        pr = r.profile
+        if u >= pr.duration:
+            x, y = self.end_xy if r is runs[-1] else r.points[-1]
+            return x, y, 0.0
+        if u < pr.t_acc:
+            s = pr.v0 * u + 0.5 * pr.accel * u * u
+            v = pr.v0 + pr.accel * u
+        elif u < pr.t_acc + pr.t_cruise:
+            s = pr.v0 * pr.t_acc + 0.5 * pr.accel * pr.t_acc * pr.t_acc + pr.v_peak * (u - pr.t_acc)
+            v = pr.v_peak
+        else:
+            left = pr.duration - u
+            s = pr.distance - 0.5 * pr.decel * left * left
+            v = pr.decel * left
+        pts, cum = r.points, r.cum
+        k = 0
+        if len(pts) > 2:
+            k = min(max(bisect_right(cum, s) - 1, 0), len(pts) - 2)
+        seg = cum[k + 1] - cum[k]
+        f = 1.0 if seg <= 0 else min(1.0, max(0.0, (s - cum[k]) / seg))
+        (x0, y0), (x1, y1) = pts[k], pts[k + 1]
+        return x0 + f * (x1 - x0), y0 + f * (y1 - y0), v
+
     def speed_at(self, t: float) -> float:
         r = self._run_at(t)
         return r.profile.speed_at(t - r.t_move) if t >= r.t_move else 0.0

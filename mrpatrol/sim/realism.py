@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from mrpatrol.errors import ConfigError
-from mrpatrol.sim.interference import InterferenceMonitor, InterferenceParams
+from mrpatrol.sim.interference import InterferenceMonitor, InterferenceParams, PairScheduler
 from mrpatrol.sim.motion import KinematicModel, KinematicParams, LegPlan
 from mrpatrol.sim.stepped import stepped_leg_steps
 
@@ -72,10 +72,12 @@ class Realism:
         self.rest_head: list[float | None] = [None] * n
         self.stopped_until = [-math.inf] * n
         self.monitor: InterferenceMonitor | None = None
+        self.scheduler: PairScheduler | None = None
         if interference:
             ip = InterferenceParams.parse(interference_params)
             v_max = self.params.max_vel_x if self.params else eng.speed
-            self.monitor = InterferenceMonitor(n, ip, v_max=v_max, lookahead=max(10.0, 5 * ip.distance))
+            self.monitor = InterferenceMonitor(n, ip, v_max=v_max)
+            self.scheduler = PairScheduler(self.monitor, self.params.acc_lim_x if self.params else None)
         self._hit_goal = [-1] * n
         self._routes: dict[tuple[int, int], tuple[tuple[int, ...], tuple[float, ...]]] = {}
 
@@ -154,23 +156,44 @@ class Realism:
 
     # ---------------------------------------------------------------- interference
     def _tick(self, _agent: int, t: float, _payload: Any) -> None:
-        mon = self.monitor
-        assert mon is not None
+        """One interference tick: the rule for the pairs due now, the next tick when needed."""
+        sched = self.scheduler
+        assert sched is not None
         eng = self.engine
-        active = [a for a in range(eng.n_agents) if self.moving(a, t)]
         if self.motion == "point":  # resend_goal_count restarts with every goal
-            goal, hit_goal = eng.goal, self._hit_goal
-            for a in active:
+            goal, hit_goal, resends = eng.goal, self._hit_goal, sched.mon.resends
+            for a in range(eng.n_agents):
                 if goal[a] != hit_goal[a]:
-                    mon.resends[a] = 0
+                    resends[a] = 0
                     hit_goal[a] = goal[a]
-        hits, t_next = mon.check_all(t, self.positions, active)
-        for h in hits:
+        for h in sched.tick(t, self._state, self._states):
             self._interrupt(h.agent, t, h.resume_at, h.abandon_goal)
-            t_next = min(t_next, h.resume_at)
-        t_next = max(t_next, t + mon.params.check_period)
+        t_next = sched.next_time()
         if t_next <= eng.duration:
             eng.schedule(t_next, INTERFERE, -1)
+
+    def _state(self, a: int, t: float) -> tuple[float, float, float, bool]:
+        """Robot ``a``'s x, y, speed and whether its goal is active, at ``t``."""
+        eng = self.engine
+        if self.motion == "kinematic":
+            p = self.plan[a]
+            if p is None:
+                x, y = self.rest_xy[a]
+                return x, y, 0.0, False
+            x, y, v = p[1].state_at(t - p[0])
+            return x, y, v, self.stopped_until[a] <= t and eng.alive[a]
+        x, y = self.point_position(a, t)
+        moving = eng.leg[a][1] > t and self.stopped_until[a] <= t and eng.alive[a]
+        return x, y, eng.speed if moving else 0.0, moving
+
+    def _states(self, t: float) -> tuple[list[float], list[float], list[float], list[bool]]:
+        """:meth:`_state` of every robot, as four lists."""
+        n = self.engine.n_agents
+        xs, ys, vs, act = [0.0] * n, [0.0] * n, [0.0] * n, [False] * n
+        state = self._state
+        for a in range(n):
+            xs[a], ys[a], vs[a], act[a] = state(a, t)
+        return xs, ys, vs, act
 
     def goal_reached(self, a: int) -> None:
         if self.monitor is not None:

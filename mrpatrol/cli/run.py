@@ -232,6 +232,11 @@ def _print_table(scenario: Scenario, map_name: str, rec: dict, out: Path | None)
         ("wall time", f"{rec['wall_seconds']:.3f} s "
                       f"({rec['sim_seconds'] / max(rec['wall_seconds'], 1e-9):,.0f}× real time)"),
     ]
+    if "interferences" in rec:  # realism runs (docs/realism.md)
+        rows.insert(-2, ("interferences", f"{rec['interferences']:,} ({rec['interferences_per_min']:.2f}/min)"))
+    if "comm_sent" in rec:
+        rows.insert(-2, (f"radio model copies delivered ({scenario.comm})",
+                         f"{rec['comm_delivered']:,} / {rec['comm_sent']:,}"))
     for k, v in rows:
         table.add_row(k, v)
     console.print(table)

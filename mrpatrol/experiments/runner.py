@@ -88,7 +88,7 @@ def run_task(task: RunTask) -> RunOutcome:
     except Exception as exc:  # recorded in the row; the sweep goes on
         return RunOutcome(failed_row(task, describe_error(exc), time.perf_counter() - t0),
                           input_error=isinstance(exc, MrpatrolError))
-    row = {**task.fields, **{k: stats[k] for k in METRICS},
+    row = {**task.fields, **{k: stats.get(k) for k in METRICS},  # realism counts only when on
            "resolved_starts": json.dumps(result.trace.scenario.get("resolved_starts")),
            "wall_seconds": time.perf_counter() - t0, "version": __version__, "error": None}
     return RunOutcome(row, result.trace if task.keep_trace else None)

@@ -33,7 +33,8 @@ RESULTS = "results"
 TRACES = "traces"
 
 METRICS = ("mean_idleness", "mean_max_idleness", "worst_idleness", "interval_mean_idleness",
-           "n_visits", "first_cover_time", "messages_sent", "messages_delivered")
+           "n_visits", "first_cover_time", "messages_sent", "messages_delivered",
+           "interferences", "interferences_per_min")  # the last two: null unless interference=True
 
 #: the sweep's own labels of a run, before the Scenario's fields
 LABEL_COLUMNS = [
@@ -43,7 +44,8 @@ LABEL_COLUMNS = [
     ("weights", pa.string()), ("run", pa.int64()), ("starts", pa.string()),
     ("resolved_starts", pa.string()),
 ]
-METRIC_TYPES = {"n_visits": pa.int64(), "messages_sent": pa.int64(), "messages_delivered": pa.int64()}
+METRIC_TYPES = {"n_visits": pa.int64(), "messages_sent": pa.int64(), "messages_delivered": pa.int64(),
+                "interferences": pa.int64()}
 TAIL_COLUMNS = [("wall_seconds", pa.float64()), ("version", pa.string()), ("error", pa.string()),
                 ("scenario", pa.string())]
 
@@ -108,8 +110,23 @@ def load_results(directory: str | Path) -> Any:
                             f"({' '.join(str(exc).split())[:200]}); delete that file and rerun the "
                             "sweep to compute the run again") from None
     df = table.to_pandas()
+    _fill_new_settings(df)
     return df.sort_values(["map", "n_agents", "strategy", "loss", "run", "scenario_id"],
                           kind="stable", ignore_index=True)
+
+
+def _fill_new_settings(df: Any) -> None:
+    """Rows written before a setting column existed read it as null: give them the
+    Scenario's default (what those runs used), so that report groupings keep them."""
+    from mrpatrol.sim.scenario import REALISM_DEFAULTS
+
+    for name, default in REALISM_DEFAULTS.items():
+        if default is not None and name in df.columns and df[name].isna().any():
+            df[name] = df[name].astype(object).where(df[name].notna(), default)
+            if isinstance(default, bool):
+                df[name] = df[name].astype(bool)
+            elif isinstance(default, float):
+                df[name] = df[name].astype(float)
 
 
 def _unreadable_row(files: list[Path]) -> Path | None:

@@ -349,6 +349,8 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) ->
         (docs/open-world.md) adds ``n_events`` and the per-change resilience metrics
         (:func:`mrpatrol.metrics.resilience.change_metrics` with its defaults), flattened
         as ``change{k}_{key}`` (:func:`~mrpatrol.metrics.resilience.flatten_change_metrics`).
+        A run with interference or a radio model (docs/realism.md) adds ``interferences``,
+        ``interferences_per_min``, ``comm_sent``, ``comm_delivered``, ``comm_lost_<reason>``.
 
     Examples
     --------
@@ -379,7 +381,26 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0) ->
         "messages_sent": int(np.sum(trace.messages_sent)) if trace.messages_sent is not None else 0,
         "messages_delivered": int(np.sum(trace.messages_delivered))
         if trace.messages_delivered is not None else 0,
+        **_realism_summary(trace),
     }
+
+
+def _realism_summary(trace: Trace) -> dict[str, Any]:
+    """Interference and radio-model counts of a realism run (docs/realism.md; {} otherwise):
+    ``interferences`` and ``interferences_per_min`` (patrolling_sim's info.csv rate:
+    count / duration · 60), ``comm_sent``, ``comm_delivered`` and ``comm_lost_<reason>``."""
+    rz = getattr(trace, "realism", None) or {}
+    out: dict[str, Any] = {}
+    if "interferences" in rz:
+        total = int(sum(rz["interferences"]))
+        out["interferences"] = total
+        out["interferences_per_min"] = total / trace.duration * 60.0 if trace.duration > 0 else 0.0
+    comm = rz.get("comm")
+    if comm:
+        out["comm_sent"], out["comm_delivered"] = int(comm["sent"]), int(comm["delivered"])
+        for reason, k in comm.get("lost", {}).items():
+            out[f"comm_lost_{reason}"] = int(k)
+    return out
 
 
 def _change_summary(trace: Trace, mat: np.ndarray | None) -> dict[str, Any]:

@@ -669,6 +669,7 @@ class Engine:
         mon = self.realism.monitor if self.realism is not None else None
         if mon is not None:
             out["interferences"] = mon.counts.tolist()
+            out["interference_log"] = [list(x) for x in self.realism.log]
         if self.bus.channel is not None:
             out["comm"] = self.bus.channel.stats()
         return out

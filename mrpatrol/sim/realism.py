@@ -73,6 +73,8 @@ class Realism:
         self.stopped_until = [-math.inf] * n
         self.monitor: InterferenceMonitor | None = None
         self.scheduler: PairScheduler | None = None
+        #: every interference: (time, robot that stopped, the robot it gave way to)
+        self.log: list[tuple[float, int, int]] = []
         if interference:
             ip = InterferenceParams.parse(interference_params)
             v_max = self.params.max_vel_x if self.params else eng.speed
@@ -167,6 +169,7 @@ class Realism:
                     resends[a] = 0
                     hit_goal[a] = goal[a]
         for h in sched.tick(t, self._state, self._states):
+            self.log.append((h.t, h.agent, h.other))
             self._interrupt(h.agent, t, h.resume_at, h.abandon_goal)
         t_next = sched.next_time()
         if t_next <= eng.duration:

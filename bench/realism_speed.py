@@ -1,113 +1,96 @@
-"""Cost of the issue-12 models outside the engine: 12 robots, 6 h, DIAG_floor1.
+"""Cost of the issue-12 options in the engine (docs/realism.md, "Cost").
 
-A stand-in event loop (robots walk to random neighbours, stop at every vertex like MNS)
-timed three ways: point motion, kinematic legs (``KinematicModel.leg``, memoised), and
-kinematic legs with interference ticks (``InterferenceMonitor.check_all`` at the
-``next_check_time`` it returns, stopped robots re-planned with ``LegPlan.interrupted``).
-It shows what the engine integration will add per event; it is not the engine.
+1. The 6 h, 12-robot DIAG_floor1 MNS run (start set DIAG_floor1_12_0, the published
+   weights) with point motion, kinematic motion, and kinematic motion + interference: CPU
+   seconds of ``simulate`` (median of ``--repeats``, modes interleaved so that the load of a
+   shared machine hits them alike) and the ratio to the point model. Goal (issue 12):
+   kinematic + interference ≤ 2× point.
+2. 100 robots (SEBS on a 1,000-vertex random Euclidean graph, 1 h): kinematic with and
+   without interference, with the interference scheduler's work (full passes, near-pair
+   checks): the checks are per due pair, not O(k²) per event.
+3. The radio models on the 12-robot run (1 h): CPU seconds per model.
 
-    python bench/realism_speed.py [--shared ../shared] [--robots 12] [--hours 6]
+    python bench/realism_speed.py [--shared ../shared] [--repeats 3] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
-import heapq
-import random
+import statistics
 import time
 from pathlib import Path
 
-import numpy as np
-
 import mrpatrol
-from mrpatrol.sim.interference import InterferenceMonitor
-from mrpatrol.sim.motion import KinematicModel
+from mrpatrol.generators import random_euclidean
+from mrpatrol.sim import realism
 
 
-def run(graph, n: int, duration: float, mode: str) -> dict:
-    rng = random.Random(0)
-    adj = graph.adjacency_lengths
-    model = KinematicModel(graph.positions)
-    xy = graph.positions
-    at = [rng.randrange(graph.n_vertices) for _ in range(n)]
-    prev: list[int | None] = [None] * n
-    plans: list = [None] * n  # (t0, LegPlan) per robot
-    seq = [0] * n  # invalidates superseded arrivals
-    heap: list = []
-    mon = InterferenceMonitor(n, v_max=model.params.max_vel_x) if mode == "interference" else None
-    stopped_until = [0.0] * n
-
-    def depart(a: int, t: float) -> None:
-        v = at[a]
-        nxt = rng.choice(sorted(adj[v]))
-        if mode == "point":
-            heapq.heappush(heap, (t + adj[v][nxt], a, seq[a], nxt))
-            return
-        p = prev[a]
-        if p is None:
-            leg = model.leg((v, nxt), (adj[v][nxt],))
-        else:
-            last = plans[a][1]
-            leg = model.leg((v, nxt), (adj[v][nxt],), last.end_xy, last.end_heading)
-        plans[a] = (t, leg)
-        heapq.heappush(heap, (t + leg.end_time, a, seq[a], nxt))
-
-    def positions(t: float) -> np.ndarray:
-        out = np.empty((n, 2))
-        for a in range(n):
-            if plans[a] is None:
-                out[a] = xy[at[a]]
-            else:
-                t0, leg = plans[a]
-                out[a] = leg.position_at(t - t0)
-        return out
-
-    for a in range(n):
-        depart(a, 0.0)
-    tick = 0.0 if mon else float("inf")
-    events = hits = 0
-    while heap:
-        if tick <= heap[0][0]:
-            t = tick
-            if t > duration:
-                break
-            active = [a for a in range(n) if stopped_until[a] <= t]
-            found, tick = mon.check_all(t, positions, active)
-            for h in found:
-                hits += 1
-                t0, leg = plans[h.agent]
-                new = leg.interrupted(model, t - t0, h.resume_at - t)
-                plans[h.agent] = (t0, new)
-                stopped_until[h.agent] = h.resume_at
-                seq[h.agent] += 1
-                heapq.heappush(heap, (t0 + new.end_time, h.agent, seq[h.agent], new.route[-1]))
-                tick = min(tick, h.resume_at)
-            tick = max(tick, t + 1e-6)
-            continue
-        t, a, s, v = heapq.heappop(heap)
-        if t > duration:
-            break
-        if s != seq[a]:
-            continue
-        events += 1
-        prev[a], at[a] = at[a], v
-        if mon:
-            mon.goal_reached(a)
-        depart(a, t)
-    return {"events": events, "interferences": hits}
+def cpu(fn) -> tuple[float, object]:
+    t = time.process_time()
+    out = fn()
+    return time.process_time() - t, out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--shared", type=Path, default=Path(__file__).resolve().parents[2] / "shared")
-    ap.add_argument("--robots", type=int, default=12)
-    ap.add_argument("--hours", type=float, default=6.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="1 h instead of 6 h, one repeat, no radio table")
     args = ap.parse_args()
+    hours = 1.0 if args.quick else 6.0
+    reps = 1 if args.quick else args.repeats
     g = mrpatrol.load_graph(args.shared / "maps" / "DIAG_floor1.graph")
-    for mode in ("point", "kinematic", "interference"):
-        t = time.perf_counter()
-        out = run(g, args.robots, args.hours * 3600, mode)
-        print(f"{mode:13s} {time.perf_counter() - t:6.2f} s  {out}")
+    weights = str(args.shared / "reference" / "published_weights.json")
+    base = {"strategy": "mns", "n_agents": 12, "duration": hours * 3600, "seed": 0,
+            "starts": "DIAG_floor1_12_0", "weights": weights}
+    modes = {"point": {}, "kinematic": {"motion": "kinematic"},
+             "kinematic+interference": {"motion": "kinematic", "interference": True}}
+    times: dict[str, list[float]] = {m: [] for m in modes}
+    info: dict[str, str] = {}
+    for _ in range(reps):
+        for name, kw in modes.items():
+            sec, res = cpu(lambda kw=kw: mrpatrol.simulate(g, **base, **kw))
+            times[name].append(sec)
+            s = res.summary()
+            info[name] = (f"visits {s['n_visits']:,}, mean idleness {s['mean_idleness']:.1f} s"
+                          + (f", {s['interferences']} interferences" if "interferences" in s else ""))
+    point = statistics.median(times["point"])
+    print(f"DIAG_floor1, 12 robots, MNS, {hours:g} h (CPU s, median of {reps}):")
+    for name in modes:
+        med = statistics.median(times[name])
+        print(f"  {name:24s} {med:6.2f} s  ×{med / point:4.2f}  ({info[name]})")
+
+    big = random_euclidean(1000, 1400, 2.0, 10.0, seed=1)
+    sched_work = {}
+    orig = realism.Realism.install
+
+    def install(self) -> None:
+        orig(self)
+        sched_work["s"] = self.scheduler
+    realism.Realism.install = install  # type: ignore[method-assign]
+    try:
+        print("100 robots, SEBS, 1,000-vertex random graph, 1 h (CPU s):")
+        for name, kw in (("kinematic", {"motion": "kinematic"}),
+                         ("kinematic+interference", {"motion": "kinematic", "interference": True})):
+            sched_work.clear()
+            sec, res = cpu(lambda kw=kw: mrpatrol.simulate(big, "sebs", n_agents=100, duration=3600,
+                                                           seed=0, **kw))
+            s = res.summary()
+            sch = sched_work.get("s")
+            extra = (f", {s['interferences']} interferences, {sch.n_full} full passes, "
+                     f"{sch.n_near:,} near-pair checks" if sch else "")
+            print(f"  {name:24s} {sec:6.2f} s  (visits {s['n_visits']:,}{extra})")
+    finally:
+        realism.Realism.install = orig  # type: ignore[method-assign]
+
+    if args.quick:
+        return
+    print("radio models, DIAG_floor1, 12 robots, MNS, 1 h (CPU s):")
+    one_h = {**base, "duration": 3600}
+    for comm in ("ideal", "gilbert_elliott", "path_loss", "line_of_sight"):
+        sec, res = cpu(lambda comm=comm: mrpatrol.simulate(g, **one_h, comm=comm))
+        c = res.trace.realism.get("comm", {})
+        print(f"  {comm:24s} {sec:6.2f} s  (copies {c.get('sent', 0):,}, lost {c.get('lost', {})})")
 
 
 if __name__ == "__main__":

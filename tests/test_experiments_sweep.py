@@ -154,7 +154,8 @@ def test_sigkill_mid_sweep_then_resume_loses_and_duplicates_nothing(tmp_path) ->
     for r in expand(load_spec(spec))[::13]:
         fresh = run_task(RunTask(r.scenario_id, r.row_fields())).row
         stored = df[df["scenario_id"] == r.scenario_id].iloc[0]
-        assert all(stored[m] == fresh[m] for m in METRICS)
+        assert all(stored[m] == fresh[m] or (fresh[m] is None and pd.isna(stored[m]))  # null: not measured
+                   for m in METRICS)
 
 
 class Exploding(RandomWalk):

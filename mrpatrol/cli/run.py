@@ -233,7 +233,8 @@ def _print_table(scenario: Scenario, map_name: str, rec: dict, out: Path | None)
                       f"({rec['sim_seconds'] / max(rec['wall_seconds'], 1e-9):,.0f}× real time)"),
     ]
     if "interferences" in rec:  # realism runs (docs/realism.md)
-        rows.insert(-2, ("interferences", f"{rec['interferences']:,} ({rec['interferences_per_min']:.2f}/min)"))
+        rate = f"{rec['interferences_per_min']:.2f}/min"
+        rows.insert(-2, ("interferences", f"{rec['interferences']:,} ({rate})"))
     if "comm_sent" in rec:
         rows.insert(-2, (f"radio model copies delivered ({scenario.comm})",
                          f"{rec['comm_delivered']:,} / {rec['comm_sent']:,}"))

@@ -175,6 +175,7 @@ def _plan(spec: SweepSpec) -> Plan:
     entries = {p: read_initial_poses(p) for p in set(poses.values())}
 
     runs: list[PlannedRun] = []
+    planned: set[str] = set()
     missing: list[str] = []
     scalars = {f: getattr(spec, sweep_key(f)) for f in SWEEP_SCALARS}
     combos = [dict(zip(GENERIC_AXES, values, strict=True)) for values in
@@ -196,6 +197,9 @@ def _plan(spec: SweepSpec) -> Plan:
                         _check_starts(m, sc, k)
                         checked.add(key)
                     canon = sc.canonical()
+                    if (rid := canonical_id(canon)) in planned:
+                        continue   # the same run from another axis combination (e.g. comm × comm_params)
+                    planned.add(rid)
                     runs.append(PlannedRun(sc, canonical_id(canon), setting_id(canon, spec.starts),
                                            m.given, m.graph.name, s.key, k, start_label))
     if missing and spec.missing_starts == "error":

@@ -3,6 +3,8 @@
 * ``paper-main``: maps grid, example, cumberland, DIAG_floor1 × teams 1, 2, 4, 6, 8, 12 ×
   the five start sets ``MAP_N_0 … MAP_N_4`` of initial_poses.txt × 6 h × DTAP, SEBS,
   CBLS, SUNS, MNS (600 runs).
+* ``paper-ros``: ``paper-main`` with ``motion="kinematic"``, ``interference=True`` and
+  ``visits="goals"`` (patrolling_sim's robots and monitor; issue 12).
 * ``paper-comm``: the same maps and teams × message loss 0, .25, .5, .75, .8, .9, 1.0 ×
   5 runs (the same five start sets) × 1 h × SEBS, SUNS, MNS (2,520 runs).
 
@@ -31,6 +33,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "name": "paper-main: idleness of DTAP, SEBS, CBLS, SUNS, MNS (Ward et al. 2024)",
         "strategies": ["dtap", "sebs", "cbls", "suns", "mns"],
         "starts": "initial_poses", "runs": 5, "duration": 21600, "loss": [0.0],
+    },
+    "paper-ros": {  # issue 12: paper-main with patrolling_sim's robots (docs/realism.md)
+        "name": "paper-ros: paper-main with kinematic robots, interference and goal-only visits",
+        "strategies": ["dtap", "sebs", "cbls", "suns", "mns"],
+        "starts": "initial_poses", "runs": 5, "duration": 21600, "loss": [0.0],
+        "motion": ["kinematic"], "interference": [True], "visits": ["goals"],
     },
     "paper-comm": {
         "name": "paper-comm: idleness under message loss (Ward et al. 2024)",

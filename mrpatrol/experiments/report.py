@@ -108,7 +108,8 @@ class ReportContext:
 
 SectionProvider = Callable[[ReportContext], list[Section]]
 #: modules that, when importable, contribute ``report_sections(ctx) -> list[Section]``
-OPTIONAL_PROVIDER_MODULES: list[str] = ["mrpatrol.adversary.report"]
+OPTIONAL_PROVIDER_MODULES: list[str] = ["mrpatrol.adversary.report",
+                                       "mrpatrol.experiments.realism_report"]  # issue 12
 _PROVIDERS: list[SectionProvider] = []
 
 

@@ -27,6 +27,7 @@ import hashlib
 import json
 import os
 import re
+import typing
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -236,6 +237,15 @@ class Scenario(BaseModel):
                            BeforeValidator(parse_key_values)] = Field(
         None, description="Parameters of the --comm model, KEY=VALUE (p_gb=0.2, exponent=3.5, ...; "
                           "docs/realism.md).")
+
+    @model_validator(mode="after")
+    def _comm_params_of_the_model(self) -> Scenario:
+        """``comm_params`` keyed by model (``{gilbert_elliott: {p_gb: 0.2}, path_loss: {...}}``,
+        so that a sweep can cross ``comm`` with ``comm_params``) → the chosen model's entry."""
+        cp = self.comm_params
+        if cp and all(k in typing.get_args(CommModel) for k in cp):
+            object.__setattr__(self, "comm_params", dict(cp.get(self.comm) or {}) or None)
+        return self
     # --- end realism (#12)
 
     # ---------------------------------------------------------------- validation

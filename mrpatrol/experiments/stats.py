@@ -32,9 +32,15 @@ def _keys(df: pd.DataFrame, columns: tuple[str, ...] | list[str]) -> list[pd.Ser
             df[c].fillna("") if df[c].dtype.kind == "O" else df[c] for c in columns]
 
 
+def _present(df: pd.DataFrame, columns: tuple[str, ...] | list[str]) -> list[str]:
+    """The setting columns a table has (tables made by hand or before a column existed)."""
+    return [c for c in columns if c in df.columns]
+
+
 def relative_idleness(df: pd.DataFrame, metric: str = "mean_idleness",
                       setting: tuple[str, ...] = SETTING_COLUMNS) -> pd.Series:
     """Each run's ``metric`` ÷ the lowest per-strategy average of its setting."""
+    setting = tuple(_present(df, setting))
     group_mean = df.groupby([*_keys(df, setting), df["strategy"]])[metric].transform("mean")
     best = group_mean.groupby(_keys(df, setting)).transform("min")
     return (df[metric] / best).rename(f"relative_{metric}")
@@ -108,7 +114,7 @@ def loss_curves(df: pd.DataFrame, metric: str = "mean_idleness") -> pd.DataFrame
     reference loss (the smallest in the data, normally 0) in that setting, then the
     ratios are averaged over maps (and any other setting columns).
     """
-    others = [c for c in SETTING_COLUMNS if c != "loss"]
+    others = [c for c in _present(df, SETTING_COLUMNS) if c != "loss"]
     avg = (df.assign(**{c: k for c, k in zip(others, _keys(df, others), strict=True)})
            .groupby([*others, "strategy", "loss"])[metric].mean().rename("avg").reset_index())
     ref_loss = avg["loss"].min()

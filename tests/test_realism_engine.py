@@ -58,6 +58,17 @@ def test_kinematic_positions_follow_the_profile() -> None:
     assert all(abs(y) < 1e-9 for _, _, y in seen), "on the edge, y = 0"
 
 
+def test_trace_legs_show_the_robot_turning_in_place() -> None:
+    tr = mrpatrol.simulate(path(2, 10.0), "cr", n_agents=1, duration=40, starts=[0], motion="kinematic").trace
+    turn = turn_time(math.pi, 1.0, 0.75)
+    back = float(tr.visit_time[1])  # at B (its stop point): the U-turn starts
+    legs = list(zip(tr.leg_start.tolist(), tr.leg_end.tolist(), tr.leg_from.tolist(), tr.leg_to.tolist(),
+                    strict=True))
+    assert legs[1] == pytest.approx((back, back + turn, 1, 1)), f"no standing leg for the turn: {legs[:3]}"
+    pos = tr.positions_at(np.array([back + 0.5 * turn]))[0, 0]
+    assert pos.tolist() == pytest.approx([10.0, 0.0]), "the replay shows the robot at B while it turns"
+
+
 def test_stepped_motion_loses_the_rest_of_the_last_step() -> None:
     # edges of 5 m at 1 m/s with 2 s steps: 3 steps (6 s) per edge, arrivals on step boundaries
     tr = mrpatrol.simulate("cycle:6:5", "cr", n_agents=1, duration=60, starts=[0], motion="stepped",
@@ -256,3 +267,49 @@ def test_cli_bad_realism_option_is_one_error_line_exit_2(args: list[str]) -> Non
     assert res.exit_code == 2, res.output
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: "), res.output
+
+
+# ------------------------------------------------------------------ sweeps and reports
+def test_comm_params_keyed_by_model_pick_the_runs_model() -> None:
+    per_model = {"gilbert_elliott": {"p_gb": 0.3}, "path_loss": {"exponent": 4.0}}
+    assert Scenario(comm="gilbert_elliott", comm_params=per_model).comm_params == {"p_gb": 0.3}
+    assert Scenario(comm="ideal", comm_params=per_model).comm_params is None
+    assert Scenario(comm="ideal", comm_params=per_model).scenario_id() == Scenario().scenario_id()
+
+
+def test_sweep_over_comm_and_motion_reports_radio_models_and_interferences(tmp_path) -> None:
+    import yaml
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text(yaml.safe_dump({
+        "maps": ["grid:4x4:5"], "strategies": ["sebs", "cr"], "agents": [3], "runs": 1, "duration": 600,
+        "comm": ["ideal", "gilbert_elliott", "path_loss"], "motion": ["point", "kinematic"],
+        "interference": [True],
+        "comm_params": [{"gilbert_elliott": {"p_gb": 0.05}, "path_loss": {"exponent": 3.0}},
+                        {"gilbert_elliott": {"p_gb": 0.3}, "path_loss": {"exponent": 6.0}}]}))
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["sweep", str(spec), "--out", str(out), "--workers", "1", "-q"])
+    assert res.exit_code == 0, res.output
+    from mrpatrol.experiments.store import load_results
+
+    df = load_results(out)
+    # 2 strategies × 2 motions × (ideal once + 2 GE + 2 path loss): the repeated ideal runs are planned once
+    assert len(df) == 20 and df["scenario_id"].is_unique, f"{len(df)} runs stored"
+    assert df["error"].isna().all() and df["interferences"].notna().all()
+    rep = tmp_path / "rep"
+    res = runner.invoke(app, ["report", str(out), "--figures", "--out", str(rep)])
+    assert res.exit_code == 0, res.output
+    text = (rep / "report.md").read_text()
+    assert "## Interference" in text and "average interferences per run" in text
+    assert "## Radio models" in text and "gilbert_elliott p_gb=0.3" in text
+    assert (rep / "figures" / "idleness_vs_gilbert_elliott.png").is_file()
+    assert (rep / "figures" / "idleness_vs_path_loss.png").is_file()
+
+
+def test_paper_ros_preset_is_paper_main_with_ros_robots() -> None:
+    from mrpatrol.experiments.presets import PRESETS
+
+    ros, main = dict(PRESETS["paper-ros"]), dict(PRESETS["paper-main"])
+    assert ros.pop("motion") == ["kinematic"] and ros.pop("interference") == [True]
+    assert ros.pop("visits") == ["goals"]
+    assert {k: v for k, v in ros.items() if k != "name"} == {k: v for k, v in main.items() if k != "name"}

@@ -304,6 +304,10 @@ def kinematic_depart(eng: Engine, rz: Realism) -> Callable[[int, int, float], No
         t1 = t + leg.hop_times[0]
         eng._seq += 1
         push(heap, (t1, ARRIVE, a, eng._seq, route[1]))
+        turn = leg.runs[0].t_move  # the turn in place before moving off (the plan starts at 0)
+        if turn > 0.0:  # a Trace leg standing at v, so that replays show the robot turning
+            legs.append((a, t, t + turn, v, v))
+            t += turn
         legs.append((a, t, t1, v, route[1]))
     return depart
 

@@ -313,3 +313,12 @@ def test_paper_ros_preset_is_paper_main_with_ros_robots() -> None:
     assert ros.pop("motion") == ["kinematic"] and ros.pop("interference") == [True]
     assert ros.pop("visits") == ["goals"]
     assert {k: v for k, v in ros.items() if k != "name"} == {k: v for k, v in main.items() if k != "name"}
+
+
+def test_compare_takes_the_realism_options() -> None:
+    res = runner.invoke(app, ["compare", "-m", "grid:4x4:5", "-k", "2", "-d", "5min",
+                              "--strategies", "sebs,cr", "--motion", "kinematic", "--interference",
+                              "--comm", "path_loss"])
+    assert res.exit_code == 0, res.output
+    title = " ".join(res.output.split())
+    assert "motion kinematic" in title and "path_loss" in title, res.output[:500]

@@ -201,6 +201,7 @@ def _plan(spec: SweepSpec) -> Plan:
     entries = {p: read_initial_poses(p) for p in set(poses.values())}
 
     runs: list[PlannedRun] = []
+    planned: set[str] = set()
     missing: list[str] = []
     scalars = {f: getattr(spec, sweep_key(f)) for f in SWEEP_SCALARS}
     combos = [dict(zip(GENERIC_AXES, values, strict=True)) for values in
@@ -222,7 +223,11 @@ def _plan(spec: SweepSpec) -> Plan:
                     if key not in checked:   # the start vertices resolve (same for every strategy)
                         _check_starts(m, sc, k)
                         checked.add(key)
-                    runs.append(_open_world_run(spec, m, sc, k, start_label, s.key, n, worlds))
+                    run = _open_world_run(spec, m, sc, k, start_label, s.key, n, worlds)
+                    if run.scenario_id in planned:
+                        continue   # the same run from another axis combination (e.g. comm × comm_params)
+                    planned.add(run.scenario_id)
+                    runs.append(run)
     if missing and spec.missing_starts == "error":
         shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
         # a misspelt map name (cumberlabd_4_10) keeps the _N_k tail

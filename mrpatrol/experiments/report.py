@@ -116,7 +116,8 @@ class ReportContext:
 SectionProvider = Callable[[ReportContext], list[Section]]
 #: modules that, when importable, contribute ``report_sections(ctx) -> list[Section]``
 OPTIONAL_PROVIDER_MODULES: list[str] = ["mrpatrol.adversary.report",
-                                         "mrpatrol.experiments.sections_priorities"]
+                                         "mrpatrol.experiments.sections_priorities",  # issue 13
+                                         "mrpatrol.experiments.realism_report"]  # issue 12
 _PROVIDERS: list[SectionProvider] = []
 
 

@@ -126,7 +126,7 @@ def _simulate(task: RunTask, fresh_m: Any = None,
     except Exception as exc:  # recorded in the row; the sweep goes on
         return RunOutcome(failed_row(task, describe_error(exc), time.perf_counter() - t0),
                           input_error=isinstance(exc, MrpatrolError)), None
-    row = {**task.fields, **{k: stats[k] for k in METRICS},
+    row = {**task.fields, **{k: stats.get(k) for k in METRICS},  # realism counts only when on
            **{k: stats.get(k) for k in OPTIONAL_METRICS}, **extra,
            "resolved_starts": json.dumps(trace.scenario.get("resolved_starts")),
            "wall_seconds": time.perf_counter() - t0, "version": __version__, "error": None}

@@ -111,6 +111,9 @@ class Trace:
     graph_knowledge: str = "global"
     #: mixed teams: each robot's nominal speed (None: every robot at the scenario's speed)
     speeds: np.ndarray | None = None
+    #: realism runs (issue 12): ``interferences`` (per robot) and ``comm`` (the radio model's
+    #: ``Channel.stats()``) when those options were on; empty otherwise
+    realism: dict[str, Any] = field(default_factory=dict)
 
     def team_timeline(self) -> Any:
         """The run's :class:`~mrpatrol.sim.events.TeamTimeline` (every robot alive
@@ -243,6 +246,8 @@ class Trace:
             files = list(TRACE_FILES)
             if self.speeds is not None:
                 meta["speeds"] = np.asarray(self.speeds, float).tolist()
+            if self.realism:
+                meta["realism"] = self.realism
             if self.events:
                 meta["events"] = self.events
                 meta["graph_knowledge"] = self.graph_knowledge
@@ -337,7 +342,8 @@ class Trace:
             messages_delivered=None if msgs.get("delivered") is None
             else np.asarray(msgs["delivered"]),
             messages_lost=None if msgs.get("lost") is None else np.asarray(msgs["lost"]),
-            scenario=meta.get("scenario", {}), **kw, **_open_world(d, meta, read),
+            scenario=meta.get("scenario", {}), realism=meta.get("realism", {}), **kw,
+            **_open_world(d, meta, read),
             speeds=None if meta.get("speeds") is None else np.asarray(meta["speeds"], float),
         )
 

@@ -5,6 +5,9 @@
   CBLS, SUNS, MNS (600 runs).
 * ``paper-comm``: the same maps and teams × message loss 0, .25, .5, .75, .8, .9, 1.0 ×
   5 runs (the same five start sets) × 1 h × SEBS, SUNS, MNS (2,520 runs).
+* ``paper-comm-magesim``: ``paper-comm`` as the paper ran it, under ``semantics="magesim"``
+  (MAGESim's steps, one loss draw per broadcast, its strategies' messages;
+  :mod:`mrpatrol.compat.semantics`), with the paper's teams 2–12 (2,100 runs).
 
 The maps are looked up by name in ``maps_dir``: ``--maps-dir``, else the first directory
 of :func:`mrpatrol.graph.spec.map_search_dirs` holding them all (``$MRPATROL_MAPS``, then
@@ -37,6 +40,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "strategies": ["sebs", "suns", "mns"],
         "starts": "initial_poses", "runs": 5, "duration": 3600, "loss": list(PAPER_LOSS),
     },
+    "paper-comm-magesim": {
+        "name": "paper-comm-magesim: idleness under message loss, MAGESim semantics (Ward et al. 2024)",
+        "strategies": ["sebs", "suns", "mns"], "agents": [n for n in PAPER_TEAMS if n > 1],
+        "starts": "initial_poses", "runs": 5, "duration": 3600, "loss": list(PAPER_LOSS),
+        "semantics": ["magesim"],
+    },
 }
 
 
@@ -66,6 +75,6 @@ def preset_spec(name: str, weights: dict[str, str | Path] | None = None,
             entry["weights"] = str(Path(weights[s]).resolve())
         strategies.append(entry)
     data = {**base, "strategies": strategies, "maps": list(PAPER_MAPS),
-            "agents": list(PAPER_TEAMS), "seed": seed, "preset": name,
+            "agents": list(base.get("agents", PAPER_TEAMS)), "seed": seed, "preset": name,
             "maps_dir": str(find_maps_dir(maps_dir))}
     return parse_spec(data, base_dir=Path.cwd(), source=f"preset {name}")

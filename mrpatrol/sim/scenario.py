@@ -173,6 +173,32 @@ class Scenario(BaseModel):
         DEFAULT_GRAPH_KNOWLEDGE, description="What robots know of map changes: global (the true map "
                                              "at once) or local (learnt at an edge's endpoints).")
 
+    # --- simulator semantics (#15): a bundle of the fields above and of strategy parameters
+    # (mrpatrol.compat.semantics); "mrpatrol" sets nothing and is dropped from ids
+    semantics: Annotated[Literal["mrpatrol", "magesim"], Knob("--semantics", report=False,
+                                                              engine=False)] = Field(
+        "mrpatrol", description="Whose simulator semantics to reproduce: mrpatrol (event-driven) or "
+                                "magesim (its steps, per-message loss and strategies' messages; "
+                                "docs/compat.md).")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_semantics(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or data.get("semantics", "mrpatrol") == "mrpatrol":
+            return data
+        from mrpatrol.compat.semantics import apply_semantics
+
+        defaults = {n: f.default for n, f in cls.model_fields.items() if f.default_factory is None}
+        try:
+            return apply_semantics({k: _plain(v) for k, v in data.items()}, defaults)
+        except ConfigError as exc:
+            raise ScenarioError("semantics", "semantics", str(exc)) from None
+
+    def _canonical_semantics(self, d: dict[str, Any]) -> None:
+        if self.semantics == "mrpatrol":
+            del d["semantics"]
+    # --- end of simulator semantics (#15)
+
     # ---------------------------------------------------------------- validation
     def __init__(self, **data: Any) -> None:
         try:
@@ -233,6 +259,7 @@ class Scenario(BaseModel):
             d["events"] = [event_to_dict(e) for e in self.events]
         if self.graph_knowledge == DEFAULT_GRAPH_KNOWLEDGE:
             del d["graph_knowledge"]
+        self._canonical_semantics(d)
         return d
 
     def scenario_id(self) -> str:
@@ -256,6 +283,9 @@ class ScenarioError(ConfigError):
 def scenario_error(exc: ValidationError) -> ConfigError:
     """pydantic's report → one ConfigError line naming the field (and the known ones)."""
     err = exc.errors()[0]
+    cause = (err.get("ctx") or {}).get("error")
+    if isinstance(cause, ScenarioError):  # a model-level check that names its field
+        return cause
     parts = [str(x) for x in err["loc"] if not _type_tag(x)]
     loc = ".".join(parts) or "scenario"
     if err["type"] == "extra_forbidden":

@@ -16,13 +16,18 @@ from __future__ import annotations
 from typing import Any
 
 from mrpatrol.strategies.bayes import BayesParams, BayesRule
+from mrpatrol.strategies.idleness_log import IdlenessLogParams
 from mrpatrol.strategies.intentions import ARRIVED
 from mrpatrol.strategies.shared_idleness import SharedIdleness
 
 
+class GBSParams(BayesParams, IdlenessLogParams):
+    """GBS's parameters: the Bayesian rule's and ``share_idleness_log``."""
+
+
 class GBS(SharedIdleness):
     name = "gbs"
-    Params = BayesParams
+    Params = GBSParams
     message_kind = ARRIVED
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:

@@ -13,7 +13,9 @@ latest announced goal of every other robot. At a vertex c it
    other robot that announced the neighbour as its goal, and goes to the argmax
    (lowest id on ties) — if every neighbour is announced, the least-announced best one;
 4. broadcasts ``intent(reached=c, next=w)``; receivers set their last visit of c to
-   the delivery time and record the sender's goal.
+   the delivery time and record the sender's goal. With ``share_idleness_log=True`` it
+   also broadcasts its whole log, as MAGESim's SPNS/MNS agent does
+   (:mod:`mrpatrol.strategies.idleness_log`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from mrpatrol.errors import ConfigError
 from mrpatrol.models.weights import ModelName, load_weights, parse_weights
+from mrpatrol.strategies import idleness_log
 from mrpatrol.strategies.base import IdlenessBelief, Message, Strategy
 from mrpatrol.strategies.intentions import (
     DEFAULT_INTENT_TTL,
@@ -38,12 +41,15 @@ from mrpatrol.strategies.local_view import local_views
 from mrpatrol.strategies.open_world import finite_eccentricity, is_cut
 
 
-class NeuralParams(BaseModel):
+class NeuralParams(idleness_log.IdlenessLogParams):
     model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
     #: path to a weights JSON file (or an already parsed dict / weights object)
     weights: Any = None
     distance_norm: Literal["start", "current"] = "start"
-    long_range: Literal["single_agent", "no_intentions"] = "single_agent"
+    #: when to aim at the best vertex of the whole graph: a lone robot (single_agent), also
+    #: while no other robot's goal is known (no_intentions: gnn_test's ``make_decisions!``),
+    #: or never (dynamic_environment's ``make_decisions_SPNS!`` always scores neighbours)
+    long_range: Literal["single_agent", "no_intentions", "never"] = "single_agent"
     intention_penalty: float = 999.0
     #: intentions expire after this many travel times of the announced edge (None: never;
     #: see :mod:`mrpatrol.strategies.intentions`)
@@ -88,10 +94,13 @@ class NeuralStrategy(Strategy):
         self._penalty = float(self.params.intention_penalty)
         # a lone robot goes long-range and sends nothing, until it hears another robot
         # (open world: a robot joined); a joiner of a one-robot team is never alone
-        self._always_long = self.n_agents == 1 and self.agent_id == 0
+        self._always_long = (self.n_agents == 1 and self.agent_id == 0
+                             and self.params.long_range != "never")
         self._long_if_unheard = self.params.long_range == "no_intentions"
         if self.model_name is not None:  # None: decisions come from outside (mrpatrol.learn)
             self.build_network(resolve_weights(self.params.weights, self.model_name, self.name))
+        if self.params.share_idleness_log:
+            idleness_log.enable(self, (INTENT,))
 
     # ------------------------------------------------------------ for subclasses
     def build_network(self, weights: Any) -> None:

@@ -21,11 +21,12 @@ from typing import Any
 from pydantic import Field
 
 from mrpatrol.strategies.bayes import BayesParams, BayesRule
+from mrpatrol.strategies.idleness_log import IdlenessLogParams
 from mrpatrol.strategies.intentions import DEFAULT_INTENT_TTL, INTENT
 from mrpatrol.strategies.shared_idleness import SharedIdleness
 
 
-class SEBSParams(BayesParams):
+class SEBSParams(BayesParams, IdlenessLogParams):
     map_table: bool = False
     #: intentions expire after this many travel times of the announced edge (None: never;
     #: see :mod:`mrpatrol.strategies.intentions`)

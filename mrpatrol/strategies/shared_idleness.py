@@ -8,9 +8,11 @@ other robot. At each arrival it records its visit, decides, and broadcasts
 * ``intent`` ``(reached, next)`` — type 32 (SEBS, CBLS, ER, SUNS, MNS).
 
 A receiver sets its last visit of ``reached`` to the delivery time and records
-``next`` as the sender's intention. In patrolling_sim intention slots are never cleared,
-only overwritten by the sender's next broadcast; here they also expire (``intent_ttl``,
-:mod:`mrpatrol.strategies.intentions`), so a failed robot's goal does not stay blocked.
+``next`` as the sender's intention. With ``share_idleness_log=True`` (SEBS, GBS) a robot
+also broadcasts its whole log (:mod:`mrpatrol.strategies.idleness_log`). In patrolling_sim
+intention slots are never cleared, only overwritten by the sender's next broadcast; here
+they also expire (``intent_ttl``, :mod:`mrpatrol.strategies.intentions`), so a failed
+robot's goal does not stay blocked.
 
 Choices (documented in docs/strategies.md):
 
@@ -27,6 +29,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
+from mrpatrol.strategies import idleness_log
 from mrpatrol.strategies.base import IdlenessBelief, Message, Strategy
 from mrpatrol.strategies.intentions import INTENT, IntentExpiry, apply_arrival_messages
 
@@ -83,6 +86,8 @@ class SharedIdleness(OwnIdleness):
         #: when each intention slot expires (``intent_ttl``; GBS sends no intentions)
         self.expiry = IntentExpiry(self.graph, getattr(self.params, "intent_ttl", None),
                                    self.n_agents)
+        if getattr(self.params, "share_idleness_log", False):
+            idleness_log.enable(self)
 
     def on_start(self, vertex: int, t: float) -> list[Message]:
         self.expiry.set_graph(self.graph, self.speed)

@@ -88,8 +88,8 @@ def test_comm_failure_is_one_draw_per_message(tmp_path: Path) -> None:
     assert len(runs) == 5 and all(r.branch == "dynamic_environment" for r in runs)
     kw = runs[0].scenario_kwargs()
     assert kw["loss"] == 0.25 and kw["loss_mode"] == "per_message" and kw["strategy"] == "suns"
-    assert kw["params"] == {"distance_norm": "current", "long_range": "no_intentions"}, \
-        "SPNS as the authors' Julia code runs it"
+    assert kw["params"] == {"distance_norm": "current", "long_range": "never"}, \
+        "SPNS as the authors' Julia code runs it on dynamic_environment (always do_sebs_style)"
     run_scenario(_short(kw, 60))
 
 

@@ -37,8 +37,11 @@ Branch behaviour (``branch=`` overrides the detection from the keys: ``comm_fail
 * the strategy is hard-wired in MAGESim: dynamic_environment and gnn_test run "SPNS" (SUNS),
   patrolling_example SEBS, main a template agent that walks to random nodes (→ ``random``);
   ``strategy=`` chooses another (patrolling_sim, MAGESim or mrpatrol names). SUNS and MNS get
-  ``distance_norm="current"`` and ``long_range="no_intentions"``, as the Julia code runs them;
-  ``params=`` goes over everything derived here;
+  ``distance_norm="current"`` and ``long_range="no_intentions"`` (``"never"`` on
+  dynamic_environment, whose ``make_decisions_SPNS!`` always chooses among the neighbours), as
+  the Julia code runs them; ``params=`` goes over everything derived here. MAGESim's other
+  semantics (steps, whole-log messages) are ``semantics="magesim"``
+  (:mod:`mrpatrol.compat.semantics`), which a caller adds;
 * dynamic_environment's ``magesim.jl`` runs every config **five times**, re-assigning
   ``agent_starts = mod(agent_starts + (i − 1), n_nodes) + 1`` before run i — the shifts
   accumulate (+1, +3, +6, +10, +15; even the first run is shifted). ``repeats`` (default 5
@@ -349,8 +352,11 @@ def _run(point: dict[str, Any], starts: list[int], graph: PatrolGraph, map_path:
     events: list[dict[str, Any]] = []
     if branch == "patrolling_example" and strat == "sebs" and isinstance(cc, list):
         params = {"G1": float(cc[0]), "G2": float(cc[1]), "gain_units": "ms", "map_table": False}
-    if strat in ("suns", "mns"):  # the authors' Julia code: distances from the current node, and the
-        params = {"distance_norm": "current", "long_range": "no_intentions"}  # long-range move until heard
+    if strat in ("suns", "mns"):  # the authors' Julia code: distances from the current node; a long-range
+        # move until another robot's goal is heard (gnn_test's make_decisions!), never on
+        # dynamic_environment (make_decisions_SPNS! always calls do_sebs_style)
+        params = {"distance_norm": "current",
+                  "long_range": "never" if branch == "dynamic_environment" else "no_intentions"}
     params.update(user_params)
     if isinstance(cc, dict):
         events, unsupported = _dynamic_events(cc, graph, seed)

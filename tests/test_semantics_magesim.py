@@ -215,3 +215,19 @@ def test_magesim_config_runs_with_its_semantics_through_the_cli(tmp_path: Path) 
     kw["params"] = {**kw["params"], "weights": None}
     assert run_scenario(Scenario(**kw)).mean_idleness == runs[0]["mean_idleness"], \
         "the CLI run must be the library's run of the same config"
+
+
+# ------------------------------------------------------------------ stepped motion
+def test_stepped_motion_loses_the_leftover_movement_of_a_step() -> None:
+    """A 2.5 m edge takes three 1 m steps under MAGESim semantics (the last half step is lost
+    at the vertex, ``calculate_next_position`` clips a step at the node), 2.5 s otherwise."""
+    g = generators.cycle(4, 2.5)
+    kw = {"strategy": "cr", "n_agents": 1, "duration": 120.0, "starts": [0]}
+    stepped = run_scenario(Scenario(map="cycle:4:2.5", semantics="magesim", **kw), graph=g).trace
+    point = run_scenario(Scenario(map="cycle:4:2.5", **kw), graph=g).trace
+    assert Scenario(map="cycle:4:2.5", semantics="magesim", **kw).motion == "stepped"
+    gaps = np.diff(stepped.visit_time)
+    assert np.allclose(gaps, 3.0), f"each 2.5 m edge must take ceil(2.5) = 3 steps, got gaps {set(gaps)}"
+    assert np.allclose(np.diff(point.visit_time), 2.5), "the event-driven run keeps the exact 2.5 s"
+    assert np.allclose(stepped.visit_time % 1.0, 0.0), "visits fall on step boundaries"
+    assert len(stepped.visit_time) == 1 + 120 // 3 and len(point.visit_time) == 1 + 120 // 2.5

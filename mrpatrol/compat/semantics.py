@@ -10,10 +10,11 @@ jward0/magesim, branch dynamic_environment 2021a93, the branch with ``comm_failu
 ========================  ===================================================================
 what MAGESim does          mrpatrol
 ========================  ===================================================================
-synchronous time steps     ``motion="stepped"`` with a step of 1 s (``magesim.jl``'s loop: one
-of one world unit          step moves ``step_size = 1.0`` world units, metres on the paper's
-(``agent_step!``)          maps; leftover movement at a node is lost —
-                           ``src/agent/dynamics.jl``, ``calculate_next_position``)
+synchronous time steps     ``motion="stepped"`` (:mod:`mrpatrol.sim.stepped`) with ``dt``, 1 s by
+of one world unit          default: ``magesim.jl``'s loop moves ``step_size = 1.0`` world units
+(``agent_step!``)          a step (metres on the paper's maps), i.e. ``speed·dt``; movement left
+                           over at a node is lost (``src/agent/dynamics.jl``,
+                           ``calculate_next_position``). ``dt`` stays the user's
 one loss draw per message  ``loss_mode="per_message"`` (``pass_messages!`` in
 (``pass_messages!``)       ``src/agent/message_passer.jl``: ``rand() > comm_failure`` once per
                            message taken from an outbox, then every receiver in range)
@@ -57,7 +58,7 @@ SEMANTICS = ("mrpatrol", "magesim")
 #: Scenario fields each semantics sets
 FIELDS: dict[str, dict[str, Any]] = {
     "mrpatrol": {},
-    "magesim": {"loss_mode": "per_message"},
+    "magesim": {"loss_mode": "per_message", "motion": "stepped"},
 }
 
 _NEURAL = {"share_idleness_log": True, "distance_norm": "current", "long_range": "never",

@@ -231,3 +231,25 @@ def test_stepped_motion_loses_the_leftover_movement_of_a_step() -> None:
     assert np.allclose(np.diff(point.visit_time), 2.5), "the event-driven run keeps the exact 2.5 s"
     assert np.allclose(stepped.visit_time % 1.0, 0.0), "visits fall on step boundaries"
     assert len(stepped.visit_time) == 1 + 120 // 3 and len(point.visit_time) == 1 + 120 // 2.5
+
+
+# ------------------------------------------------------------------ patrolling_sim's interference column
+def test_ps_results_take_interference_times_from_the_trace(tmp_path: Path) -> None:
+    from mrpatrol.compat import read_results, write_results
+    from mrpatrol.errors import MrpatrolWarning
+
+    res = simulate("grid:4x4:5", "cr", n_agents=4, duration=1800, seed=1, interference=True)
+    counts = res.trace.realism["interferences"]
+    assert sum(counts) > 0, "four robots on a 4x4 grid should interfere"
+    with pytest.warns(MrpatrolWarning, match=f"counts {sum(counts)} interference"):
+        base = write_results(res.trace, tmp_path / "a", stamp="20260101_000000")
+    assert read_results(base)[0].info["interferences"] == 0, "without times the columns stay 0"
+    res.trace.realism["interference_times"] = [10.0, 950.0, 1000.0]
+    [run] = read_results(write_results(res.trace, tmp_path / "b", stamp="20260101_000000"))
+    assert run.info["interferences"] == 3, "info.csv's count is the number of interference times"
+    idl = run.idleness
+    assert idl is not None
+    col = np.asarray(idl["Interferences"])
+    t = np.asarray(idl["Time"])
+    assert col[t < 10.0].max(initial=0) == 0 and col[t > 1000.0].min() == 3, \
+        "each sample row carries the interferences so far"

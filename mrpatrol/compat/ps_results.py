@@ -37,8 +37,10 @@ The format is that of patrolling_sim's monitor (github jward0/patrolling_sim, ma
 
 Choices: a report is a *goal* arrival (``Trace.visit_goal``), as the monitor only hears
 TARGET_REACHED; ``visits="all"`` counts vertices passed on the way too (mrpatrol's
-``summary()`` does). The interference count is 0 until the realism issue adds interference
-to the Trace; pass its event times as ``interferences``. A NaN prints as glibc prints
+``summary()`` does). The Interferences columns come from the interference *times*
+(:func:`trace_interferences`: ``Trace.realism["interference_times"]`` once the realism engine
+records them, or ``interferences=`` given); a trace with interference switched on that holds
+only per-robot counts warns and writes 0, as do runs without interference. A NaN prints as glibc prints
 ``0.0/0.0`` on x86-64, ``-nan``. The median of results.txt is the true median
 (patrolling_sim's heap routine has hard-coded sizes). Files are written under temporary
 names and renamed; an existing run is never overwritten (the stamp moves on a second).
@@ -52,6 +54,7 @@ import re
 import socket
 import tempfile
 import time
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from mrpatrol.compat.names import ps_algorithm_name
-from mrpatrol.errors import ConfigError, FormatError
+from mrpatrol.errors import ConfigError, FormatError, MrpatrolWarning
 from mrpatrol.sim.trace import Trace
 
 REPORT_EVERY = 900.0
@@ -207,11 +210,31 @@ def replay_monitor(times: np.ndarray, robots: np.ndarray, vertices: np.ndarray, 
 
 
 # ------------------------------------------------------------------------ writer
+def trace_interferences(trace: Trace) -> Sequence[float]:
+    """The times of the run's interference events, for the monitor's Interferences columns.
+
+    The hook for the realism issue's interference (``Trace.realism``): its
+    ``"interference_times"`` entry when present. A trace that holds only the per-robot
+    ``"interferences"`` counts cannot place them in time, so the files show 0 and a
+    :class:`MrpatrolWarning` names the total.
+    """
+    realism = getattr(trace, "realism", None) or {}
+    times = realism.get("interference_times")
+    if times is not None:
+        return [float(x) for x in times]
+    total = int(sum(realism.get("interferences") or ()))
+    if total:
+        msg = (f"the trace counts {total} interference(s) but not their times; patrolling_sim's "
+               "Interferences columns are written as 0")
+        warnings.warn(MrpatrolWarning(msg), stacklevel=3)
+    return ()
+
+
 def write_results(trace: Trace, out_dir: str | Path, *, map_name: str | None = None,
                   algorithm: str | None = None, initial_positions: str | None = None,
                   hostname: str | None = None, stamp: str | None = None, nav_module: str = "mrpatrol",
                   algorithm_params: str = "", goal_reached_wait: float = 0.0, real_duration: float = 0.0,
-                  visits: str = "goals", interferences: Sequence[float] = (),
+                  visits: str = "goals", interferences: Sequence[float] | None = None,
                   experiments_list: bool = True) -> Path:
     """Write one run as patrolling_sim's monitor would, under ``out_dir``.
 
@@ -231,7 +254,7 @@ def write_results(trace: Trace, out_dir: str | Path, *, map_name: str | None = N
     visits
         ``"goals"`` (the monitor's rule: only goal arrivals are reports) or ``"all"``.
     interferences
-        Times of interference events (none until the realism issue adds them to the Trace).
+        Times of interference events; default: the trace's (:func:`trace_interferences`).
     experiments_list
         Append the run's base name to ``out_dir/experiments.txt``, as the monitor does.
 
@@ -256,6 +279,8 @@ def write_results(trace: Trace, out_dir: str | Path, *, map_name: str | None = N
     robots = trace.visit_agent[keep][order]
     verts = trace.visit_vertex[keep][order]
     comm_delay = float(sc.get("delay", 0.0) or 0.0)
+    if interferences is None:
+        interferences = trace_interferences(trace)
     rep = replay_monitor(times, robots, verts, trace.n_vertices, float(trace.duration),
                          interferences=interferences, comm_delay=comm_delay, real_duration=real_duration)
     root = Path(out_dir)

@@ -26,8 +26,10 @@ IDLENESS = ("mean_idleness", "mean_max_idleness")
 
 
 def _keys(df: pd.DataFrame, columns: tuple[str, ...] | list[str]) -> list[pd.Series]:
-    # NaN (e.g. comm_range = unlimited) must group as a value, not be dropped
-    return [df[c].fillna(np.inf) if df[c].dtype.kind == "f" else df[c] for c in columns]
+    # NaN (e.g. comm_range = unlimited) or None (an option left unset, e.g. comm_params)
+    # must group as a value, not be dropped
+    return [df[c].fillna(np.inf) if df[c].dtype.kind == "f" else df[c].fillna("") if df[c].isna().any()
+            else df[c] for c in columns]
 
 
 def relative_idleness(df: pd.DataFrame, metric: str = "mean_idleness",

@@ -234,22 +234,25 @@ def test_stepped_motion_loses_the_leftover_movement_of_a_step() -> None:
 
 
 # ------------------------------------------------------------------ patrolling_sim's interference column
-def test_ps_results_take_interference_times_from_the_trace(tmp_path: Path) -> None:
+def test_ps_results_take_the_interference_column_from_the_trace(tmp_path: Path) -> None:
     from mrpatrol.compat import read_results, write_results
     from mrpatrol.errors import MrpatrolWarning
 
     res = simulate("grid:4x4:5", "cr", n_agents=4, duration=1800, seed=1, interference=True)
-    counts = res.trace.realism["interferences"]
-    assert sum(counts) > 0, "four robots on a 4x4 grid should interfere"
-    with pytest.warns(MrpatrolWarning, match=f"counts {sum(counts)} interference"):
-        base = write_results(res.trace, tmp_path / "a", stamp="20260101_000000")
-    assert read_results(base)[0].info["interferences"] == 0, "without times the columns stay 0"
-    res.trace.realism["interference_times"] = [10.0, 950.0, 1000.0]
-    [run] = read_results(write_results(res.trace, tmp_path / "b", stamp="20260101_000000"))
-    assert run.info["interferences"] == 3, "info.csv's count is the number of interference times"
+    log = res.trace.realism["interference_log"]
+    total = sum(res.trace.realism["interferences"])
+    assert total == len(log) > 0, "four robots on a 4x4 grid should interfere"
+    [run] = read_results(write_results(res.trace, tmp_path / "a", stamp="20260101_000000"))
+    assert run.info is not None and run.info["interferences"] == total, \
+        "info.csv's count must be the engine's interference count"
     idl = run.idleness
     assert idl is not None
-    col = np.asarray(idl["Interferences"])
-    t = np.asarray(idl["Time"])
-    assert col[t < 10.0].max(initial=0) == 0 and col[t > 1000.0].min() == 3, \
-        "each sample row carries the interferences so far"
+    col, t = np.asarray(idl["Interferences"]), np.asarray(idl["Time"])
+    times = np.sort([row[0] for row in log])
+    for k in (0, len(t) // 2, len(t) - 1):   # each sample carries the interferences so far
+        assert col[k] == np.searchsorted(times, t[k] + 0.05, side="right") or \
+            col[k] == np.searchsorted(times, t[k] - 0.05, side="right"), f"row {k}: {col[k]} at {t[k]}"
+    res.trace.realism = {"interferences": [2, 1]}   # counts without times: say so, write 0
+    with pytest.warns(MrpatrolWarning, match="counts 3 interference"):
+        [run] = read_results(write_results(res.trace, tmp_path / "b", stamp="20260101_000000"))
+    assert run.info is not None and run.info["interferences"] == 0

@@ -38,9 +38,8 @@ The format is that of patrolling_sim's monitor (github jward0/patrolling_sim, ma
 Choices: a report is a *goal* arrival (``Trace.visit_goal``), as the monitor only hears
 TARGET_REACHED; ``visits="all"`` counts vertices passed on the way too (mrpatrol's
 ``summary()`` does). The Interferences columns come from the interference *times*
-(:func:`trace_interferences`: ``Trace.realism["interference_times"]`` once the realism engine
-records them, or ``interferences=`` given); a trace with interference switched on that holds
-only per-robot counts warns and writes 0, as do runs without interference. A NaN prints as glibc prints
+(:func:`trace_interferences`: the realism engine's ``Trace.realism["interference_log"]``, or
+``interferences=`` given); runs without ``interference=True`` write 0. A NaN prints as glibc prints
 ``0.0/0.0`` on x86-64, ``-nan``. The median of results.txt is the true median
 (patrolling_sim's heap routine has hard-coded sizes). Files are written under temporary
 names and renamed; an existing run is never overwritten (the stamp moves on a second).
@@ -213,15 +212,18 @@ def replay_monitor(times: np.ndarray, robots: np.ndarray, vertices: np.ndarray, 
 def trace_interferences(trace: Trace) -> Sequence[float]:
     """The times of the run's interference events, for the monitor's Interferences columns.
 
-    The hook for the realism issue's interference (``Trace.realism``): its
-    ``"interference_times"`` entry when present. A trace that holds only the per-robot
+    From the realism engine's record (``Trace.realism``, ``--interference``): the times of
+    its ``"interference_log"`` entries ``(time, robot that stopped, robot it gave way to)``,
+    or an ``"interference_times"`` list. A trace that holds only the per-robot
     ``"interferences"`` counts cannot place them in time, so the files show 0 and a
     :class:`MrpatrolWarning` names the total.
     """
     realism = getattr(trace, "realism", None) or {}
     times = realism.get("interference_times")
+    if times is None and realism.get("interference_log") is not None:
+        times = [row[0] for row in realism["interference_log"]]
     if times is not None:
-        return [float(x) for x in times]
+        return sorted(float(x) for x in times)
     total = int(sum(realism.get("interferences") or ()))
     if total:
         msg = (f"the trace counts {total} interference(s) but not their times; patrolling_sim's "

@@ -17,6 +17,9 @@
 
 A preset entry may give its own ``maps`` and ``agents`` (else the paper's) and any other
 sweep-spec key (``events``, ``team_plan``, ``baseline``).
+* ``paper-comm-magesim``: ``paper-comm`` as the paper ran it, under ``semantics="magesim"``
+  (MAGESim's steps, one loss draw per broadcast, its strategies' messages;
+  :mod:`mrpatrol.compat.semantics`), with the paper's teams 2–12 (2,100 runs).
 
 The maps are looked up by name in ``maps_dir``: ``--maps-dir``, else the first directory
 of :func:`mrpatrol.graph.spec.map_search_dirs` holding them all (``$MRPATROL_MAPS``, then
@@ -77,6 +80,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "speed": [1.0, "mixed"],
     },
     **OPEN_WORLD_PRESETS,
+    "paper-comm-magesim": {
+        "name": "paper-comm-magesim: idleness under message loss, MAGESim semantics (Ward et al. 2024)",
+        "strategies": ["sebs", "suns", "mns"], "agents": [n for n in PAPER_TEAMS if n > 1],
+        "starts": "initial_poses", "runs": 5, "duration": 3600, "loss": list(PAPER_LOSS),
+        "semantics": ["magesim"],
+    },
 }
 
 

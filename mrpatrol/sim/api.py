@@ -118,14 +118,34 @@ def run_scenario(scenario: Scenario, graph: PatrolGraph | None = None,
     concrete = (prepare_events(scenario.events, g, scenario.n_agents, scenario.duration, scenario.seed)
                 if scenario.events else ())
     t0 = time.perf_counter()
-    engine = Engine(g, cls, dict(scenario.params), scenario.n_agents, starts,
-                    progress=progress, events=concrete, **scenario.engine_kwargs())
-    trace = engine.run()
+    if _use_compiled(scenario, g, cls):
+        from mrpatrol.sim.compiled import run_compiled
+
+        trace = run_compiled(scenario, g, starts, cls)
+        if progress is not None:
+            progress(scenario.duration)
+    else:
+        engine = Engine(g, cls, dict(scenario.params), scenario.n_agents, starts,
+                        progress=progress, events=concrete, **scenario.engine_kwargs())
+        trace = engine.run()
     trace.scenario = scenario.model_dump(mode="json")
     trace.scenario["params"] = {k: (v if isinstance(v, str | int | float | bool | None) else repr(v))
                                 for k, v in scenario.params.items()}
     trace.scenario["resolved_starts"] = starts
     return SimulationResult(trace, scenario, time.perf_counter() - t0)
+
+
+def _use_compiled(scenario: Scenario, graph: PatrolGraph, cls: type) -> bool:
+    """#16: whether ``scenario.engine`` picks the compiled fast path (``"compiled"`` when
+    it does not cover the scenario: one ConfigError line naming why)."""
+    if scenario.engine == "python":
+        return False
+    from mrpatrol.sim.compiled import unsupported_reason
+
+    why = unsupported_reason(scenario, graph, cls)
+    if why is not None and scenario.engine == "compiled":
+        raise ConfigError(f"engine 'compiled' cannot run this scenario: {why}; use --engine auto or python")
+    return why is None
 
 
 #: the order of simulate()'s positional arguments after ``graph`` (kept for old callers)

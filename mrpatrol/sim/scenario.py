@@ -102,6 +102,8 @@ def _plain(value: Any) -> Any:
 
 
 Finite = Field(allow_inf_nan=False)
+#: #16: which simulator runs a scenario (mrpatrol.sim.compiled)
+EngineChoice = Literal["auto", "python", "compiled"]
 
 
 def _events(value: Any) -> Any:
@@ -172,6 +174,13 @@ class Scenario(BaseModel):
     graph_knowledge: Annotated[GraphKnowledge, Knob("--graph-knowledge", report=False)] = Field(
         DEFAULT_GRAPH_KNOWLEDGE, description="What robots know of map changes: global (the true map "
                                              "at once) or local (learnt at an edge's endpoints).")
+    # --- engine choice (#16)
+    engine: Annotated[EngineChoice, Knob("--engine", sweep="scalar", setting=False, report=False,
+                                         engine=False)] = Field(
+        "auto", description="Simulator: auto (the compiled fast path when it covers the scenario, "
+                            "else Python), python, or compiled (an error when it does not cover it). "
+                            "Results are bit-identical.")
+    # --- end engine choice (#16)
 
     # ---------------------------------------------------------------- validation
     def __init__(self, **data: Any) -> None:
@@ -233,6 +242,7 @@ class Scenario(BaseModel):
             d["events"] = [event_to_dict(e) for e in self.events]
         if self.graph_knowledge == DEFAULT_GRAPH_KNOWLEDGE:
             del d["graph_knowledge"]
+        del d["engine"]  # #16: which engine ran never changes a result (nor the id)
         return d
 
     def scenario_id(self) -> str:

@@ -1,0 +1,64 @@
+"""The event heap of the compiled engine: parallel arrays ordered like the Python heap.
+
+An entry is (time, key, payload) with ``key = class·2⁶¹ + agent·2⁴⁰ + seq``, so comparing
+(time, key) is comparing the Python engine's ``(time, class, agent, seq)``: classes 0
+(delivery) and 1 (arrival), agents below 2²¹, sequence numbers below 2⁴⁰.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+DELIVER, ARRIVE = 0, 1
+CLASS_SHIFT, AGENT_SHIFT = 61, 40
+SEQ_MASK = (1 << 40) - 1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def make_key(cls, agent, seq):
+    return (cls << 61) | (agent << 40) | seq
+
+
+@njit(cache=True, nogil=True)
+def push(ht, hk, hp, size, t, key, payload):
+    """Insert; returns the (possibly reallocated) arrays. The caller adds one to ``size``."""
+    if size == len(ht):
+        nt = np.empty(2 * size)
+        nk = np.empty(2 * size, dtype=np.int64)
+        npl = np.empty(2 * size, dtype=np.int64)
+        nt[:size], nk[:size], npl[:size] = ht[:size], hk[:size], hp[:size]
+        ht, hk, hp = nt, nk, npl
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if t < ht[p] or (t == ht[p] and key < hk[p]):
+            ht[i], hk[i], hp[i] = ht[p], hk[p], hp[p]
+            i = p
+        else:
+            break
+    ht[i], hk[i], hp[i] = t, key, payload
+    return ht, hk, hp
+
+
+@njit(cache=True, nogil=True)
+def pop(ht, hk, hp, size):
+    """Remove the smallest entry (the caller subtracts one from ``size``); returns it."""
+    t, key, payload = ht[0], hk[0], hp[0]
+    size -= 1
+    if size > 0:
+        lt, lk, lp = ht[size], hk[size], hp[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and (ht[c + 1] < ht[c] or (ht[c + 1] == ht[c] and hk[c + 1] < hk[c])):
+                c += 1
+            if ht[c] < lt or (ht[c] == lt and hk[c] < lk):
+                ht[i], hk[i], hp[i] = ht[c], hk[c], hp[c]
+                i = c
+            else:
+                break
+        ht[i], hk[i], hp[i] = lt, lk, lp
+    return t, key, payload

@@ -1,0 +1,333 @@
+"""The compiled event loop: :class:`mrpatrol.sim.engine.Engine` for the supported runs.
+
+The same events in the same order — the t = 0 start (every robot's visit, ``on_start``,
+then each first decision in id order), then heap entries ``(time, class, agent, seq)``
+with deliveries before arrivals — and the same bus (:class:`~mrpatrol.sim.engine.CommBus`:
+the ideal broadcast, else range at send time, then loss drawn per receiver or once per
+message from the comm stream, then immediate or delayed delivery). Robots move as in
+``Engine._motion``: a goal that is a neighbour is reached along the direct edge when that
+edge is a shortest path, else by the engine's next hops (:func:`next_step`); a goal equal
+to the current vertex waits :data:`~mrpatrol.sim.engine.STAY_SECONDS`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from mrpatrol.sim.compiled import decide as D
+from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, make_key, pop, push
+from mrpatrol.sim.compiled.pack import (
+    CR,
+    F_BOUND,
+    F_C0,
+    F_C1,
+    F_DELAY,
+    F_DURATION,
+    F_G1,
+    F_G2,
+    F_LOGK,
+    F_LOSS,
+    F_OB1,
+    F_OB2,
+    F_PENALTY,
+    F_RANGE2,
+    F_SLOPE,
+    F_SPEED,
+    F_TTL,
+    I_ACT,
+    I_HAS_RANGE,
+    I_HAS_TTL,
+    I_LONG,
+    I_NORM_CURRENT,
+    I_PER_MESSAGE,
+    LONG_ALWAYS,
+    LONG_UNHEARD,
+    MNS,
+    RANDOM,
+    SEBS,
+    SUNS,
+)
+from mrpatrol.sim.compiled.rng import mt_random
+
+STAY_SECONDS = 1.0  # mrpatrol.sim.engine.STAY_SECONDS (checked by the tests)
+START_BIAS = 0.1  # mrpatrol.strategies.shared_idleness.START_BIAS (checked by the tests)
+
+
+@njit(cache=True, nogil=True)
+def next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n):
+    """``Engine._motion``'s next vertex from ``v`` towards goal ``gl``."""
+    lo, hi = indptr[v], indptr[v + 1]
+    k = lo + np.searchsorted(indices[lo:hi], gl)
+    if k < hi and indices[k] == gl and direct[k]:
+        return gl, k
+    key = v * n + gl
+    j = np.searchsorted(hop_keys, key)
+    nxt = hop_vals[j]
+    k = lo + np.searchsorted(indices[lo:hi], nxt)
+    return nxt, k
+
+
+@njit(cache=True, nogil=True)
+def _arc(v, w, indptr, indices):
+    lo, hi = indptr[v], indptr[v + 1]
+    return lo + np.searchsorted(indices[lo:hi], w)
+
+
+@njit(cache=True, nogil=True)
+def _grow_f(a, n):
+    b = np.empty(2 * n, a.dtype)
+    b[:n] = a[:n]
+    return b
+
+
+@njit(cache=True, nogil=True)
+def _position(leg, a, t):
+    t0, t1 = leg[a, 0], leg[a, 1]
+    if t >= t1:
+        return leg[a, 4], leg[a, 5]
+    f = (t - t0) / (t1 - t0)
+    return leg[a, 2] + f * (leg[a, 4] - leg[a, 2]), leg[a, 3] + f * (leg[a, 5] - leg[a, 3])
+
+
+@njit(cache=True, nogil=True)
+def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
+        two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
+        cap):
+    """Run one scenario; returns the visit, leg and message-count arrays of its Trace."""
+    n = len(indptr) - 1
+    k = len(starts)
+    speed, duration = fpar[F_SPEED], fpar[F_DURATION]
+    loss, range2, delay = fpar[F_LOSS], fpar[F_RANGE2], fpar[F_DELAY]
+    per_message, has_range = ipar[I_PER_MESSAGE] != 0, ipar[I_HAS_RANGE] != 0
+    has_ttl, norm_current = ipar[I_HAS_TTL] != 0, ipar[I_NORM_CURRENT] != 0
+    long_mode, act = ipar[I_LONG], ipar[I_ACT]
+    ttl, bound, penalty = fpar[F_TTL], fpar[F_BOUND], fpar[F_PENALTY]
+    g1, g2, logk = fpar[F_G1], fpar[F_G2], fpar[F_LOGK]
+    c0, c1, slope, ob1, ob2 = fpar[F_C0], fpar[F_C1], fpar[F_SLOPE], fpar[F_OB1], fpar[F_OB2]
+    neural = code == MNS or code == SUNS
+    messaging = neural or code == SEBS
+    is_suns = code == SUNS
+    ideal = loss == 0.0 and not has_range and delay == 0.0
+
+    # ---- per-robot state
+    beliefs = code != RANDOM
+    last = np.zeros((k if beliefs else 0, n))
+    amin = np.full(k, -1, dtype=np.int64)
+    kk = k if messaging else 0
+    intent = np.full((kk, k), -1, dtype=np.int64)
+    cnt = np.zeros((kk, n), dtype=np.int64)
+    deliv = np.full((kk, k), np.inf)
+    sarc = np.full((kk, k), -1, dtype=np.int64)
+    next_check = np.full(k, -np.inf if has_ttl else np.inf)
+    inv_delta = np.ones(k)
+    goal = starts.copy()
+    leg = np.zeros((k, 6))
+    for a in range(k):
+        leg[a, 2], leg[a, 3] = positions[starts[a], 0], positions[starts[a], 1]
+        leg[a, 4], leg[a, 5] = positions[starts[a], 0], positions[starts[a], 1]
+    maxdeg = 1
+    for v in range(n):
+        if indptr[v + 1] - indptr[v] > maxdeg:
+            maxdeg = indptr[v + 1] - indptr[v]
+    scores = np.empty(maxdeg)
+    rbuf = np.empty(k, dtype=np.int64)
+    sent = np.zeros(k, dtype=np.int64)
+    delivered = np.zeros(k, dtype=np.int64)
+    lost = np.zeros(k, dtype=np.int64)
+
+    # ---- outputs (grown by doubling)
+    vt = np.empty(cap)
+    va = np.empty(cap, dtype=np.int32)
+    vv = np.empty(cap, dtype=np.int32)
+    vg = np.empty(cap, dtype=np.bool_)
+    nv = 0
+    la = np.empty(cap, dtype=np.int32)
+    ls = np.empty(cap)
+    le = np.empty(cap)
+    lf = np.empty(cap, dtype=np.int32)
+    lt = np.empty(cap, dtype=np.int32)
+    nl = 0
+    # delayed messages: sender, reached, next, arc
+    mcap = 16
+    msg = np.empty((mcap, 4), dtype=np.int64)
+    nm = 0
+    # ---- the heap
+    hcap = 2 * k + 16
+    ht = np.empty(hcap)
+    hk = np.empty(hcap, dtype=np.int64)
+    hp = np.empty(hcap, dtype=np.int64)
+    hsize = 0
+    seq = 1  # the start event took 1
+
+    # ---- t = 0: visits, on_start, first decisions
+    for a in range(k):
+        if nv == len(vt):
+            vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
+        vt[nv], va[nv], vv[nv], vg[nv] = 0.0, a, starts[a], True
+        nv += 1
+    for a in range(k):
+        if neural:
+            inv_delta[a] = 1.0 / ecc[starts[a]]
+        elif code == SEBS:
+            v0 = starts[a]
+            last[a, v0] = last[a, v0] if last[a, v0] >= START_BIAS else START_BIAS
+            amin[a] = -1
+    n_events = -1  # the start counts as a pass through the loop below with a = -1
+    t = 0.0
+    a = -1
+    v = -1
+    start_i = 0
+    while True:
+        # ------------------------------------------------ pick the next robot to move
+        if n_events < 0:
+            if start_i >= k:
+                n_events = 0
+                continue
+            a = start_i
+            v = starts[a]
+            start_i += 1
+            t = 0.0
+            arriving_goal = True
+        else:
+            if hsize == 0:
+                break
+            t, key, payload = pop(ht, hk, hp, hsize)
+            if t > duration:
+                break
+            hsize -= 1
+            a = (key >> 40) & ((1 << 21) - 1)
+            if (key >> 61) == DELIVER:
+                s = msg[payload, 0]
+                delivered[s] += 1
+                D.apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, a, s, msg[payload, 1],
+                               msg[payload, 2], msg[payload, 3], t)
+                continue
+            v = payload
+            arriving_goal = v == goal[a]
+            if nv == len(vt):
+                vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
+            vt[nv], va[nv], vv[nv], vg[nv] = t, a, v, arriving_goal
+            nv += 1
+        # ------------------------------------------------ the robot's callback
+        if not arriving_goal:  # on_pass
+            if beliefs:
+                D.visit(last, amin, a, v, t)
+        else:  # on_arrival
+            send = False
+            if code == RANDOM:
+                nxt = D.random_decide(pcg, a, v, indptr, indices)
+            elif code == CR:
+                D.visit(last, amin, a, v, t)
+                nxt = D.cr_decide(last, pcg, a, v, indptr, indices, scores)
+            elif code == SEBS:
+                D.visit(last, amin, a, v, t)
+                if has_ttl:
+                    D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
+                nxt = D.sebs_decide(last, cnt, pcg, a, v, t, indptr, indices, den, g1, g2, logk,
+                                    factors, scores)
+                send = True
+            else:
+                D.visit(last, amin, a, v, t)
+                if norm_current:
+                    inv_delta[a] = 1.0 / ecc[v]
+                if has_ttl and t > next_check[a]:
+                    D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
+                imax = t - D.oldest_visit(last, amin, a)
+                inv_imax = 1.0 / imax if imax > 0 else 1.0
+                go_long = long_mode == LONG_ALWAYS
+                if long_mode == LONG_UNHEARD:
+                    go_long = True
+                    for i in range(k):
+                        if i != a and intent[a, i] >= 0:
+                            go_long = False
+                            break
+                if go_long:
+                    nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, neurons, act,
+                                           indptr, indices, nbdist)
+                else:
+                    nxt = D.neural_local(is_suns, last, cnt, a, v, t, inv_imax, inv_delta[a], penalty,
+                                         indptr, indices, nbdist, neurons, act, f1, f2, c0, c1, slope,
+                                         ob1, ob2, two_off, two_d, efeat)
+                send = long_mode != LONG_ALWAYS
+            goal[a] = nxt
+            if send:  # CommBus.send of intent(v, nxt)
+                arc = _arc(v, nxt, indptr, indices)
+                sent[a] += 1
+                if ideal:
+                    delivered[a] += k - 1
+                    for r in range(k):
+                        if r != a:
+                            D.apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, r, a, v, nxt,
+                                           arc, t)
+                else:
+                    nr = 0
+                    for r in range(k):
+                        if r != a:
+                            rbuf[nr] = r
+                            nr += 1
+                    if has_range:
+                        sx, sy = _position(leg, a, t)
+                        kept = 0
+                        for i in range(nr):
+                            x, y = _position(leg, rbuf[i], t)
+                            dx, dy = x - sx, y - sy
+                            if dx * dx + dy * dy <= range2:
+                                rbuf[kept] = rbuf[i]
+                                kept += 1
+                        lost[a] += nr - kept
+                        nr = kept
+                    if loss > 0.0 and nr > 0:
+                        n0 = nr
+                        if per_message:
+                            if mt_random(mt) < loss:
+                                nr = 0
+                        else:
+                            kept = 0
+                            for i in range(n0):
+                                if mt_random(mt) >= loss:
+                                    rbuf[kept] = rbuf[i]
+                                    kept += 1
+                            nr = kept
+                        lost[a] += n0 - nr
+                    if delay == 0.0:
+                        delivered[a] += nr
+                        for i in range(nr):
+                            D.apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf[i], a, v,
+                                           nxt, arc, t)
+                    elif nr > 0:
+                        if nm == mcap:
+                            msg2 = np.empty((2 * mcap, 4), dtype=np.int64)
+                            msg2[:mcap] = msg
+                            msg = msg2
+                            mcap *= 2
+                        msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = a, v, nxt, arc
+                        when = t + delay
+                        for i in range(nr):
+                            seq += 1
+                            ht, hk, hp = push(ht, hk, hp, hsize, when,
+                                              make_key(DELIVER, rbuf[i], seq), nm)
+                            hsize += 1
+                        nm += 1
+        # ------------------------------------------------ depart (Engine._motion)
+        gl = goal[a]
+        seq += 1
+        if gl == v:
+            ht, hk, hp = push(ht, hk, hp, hsize, t + STAY_SECONDS, make_key(ARRIVE, a, seq), v)
+            hsize += 1
+            continue
+        nxt, arc = next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n)
+        t1 = t + lengths[arc] / speed
+        ht, hk, hp = push(ht, hk, hp, hsize, t1, make_key(ARRIVE, a, seq), nxt)
+        hsize += 1
+        if nl == len(la):
+            la, ls, le, lf, lt = (_grow_f(la, nl), _grow_f(ls, nl), _grow_f(le, nl), _grow_f(lf, nl),
+                                  _grow_f(lt, nl))
+        la[nl], ls[nl], le[nl], lf[nl], lt[nl] = a, t, t1, v, nxt
+        nl += 1
+        if has_range:
+            leg[a, 0], leg[a, 1] = t, t1
+            leg[a, 2], leg[a, 3] = positions[v, 0], positions[v, 1]
+            leg[a, 4], leg[a, 5] = positions[nxt, 0], positions[nxt, 1]
+    return (vt[:nv].copy(), va[:nv].copy(), vv[:nv].copy(), vg[:nv].copy(), la[:nl].copy(),
+            ls[:nl].copy(), le[:nl].copy(), lf[:nl].copy(), lt[:nl].copy(), sent, delivered, lost)

@@ -1,0 +1,215 @@
+"""Graph, team and strategy → the plain arrays the compiled kernel reads.
+
+Everything here is computed the way the Python engine and the strategies compute it, so
+the kernel starts from the very same numbers: shortest distances from the dense matrix
+(graphs up to :data:`~mrpatrol.graph.paths.DENSE_LIMIT` vertices) or from the same bounded
+Dijkstra :meth:`ShortestPaths.within` runs (larger graphs, :func:`ball_distances`), the
+direct-edge rule of ``Engine._direct_ok``, the network weights as the strategies load
+them, SEBS's gain denominators from :class:`~mrpatrol.strategies.bayes.BayesRule`, and
+each robot's random streams from the engine's SeedSequence spawn.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mrpatrol.graph.core import PatrolGraph
+from mrpatrol.sim.compiled.dijkstra import ball_distances, two_hop_distances
+from mrpatrol.sim.compiled.rng import mt_state, pcg_state
+
+#: strategy codes of the kernel
+RANDOM, CR, SEBS, MNS, SUNS = 0, 1, 2, 3, 4
+CODES = {"random": RANDOM, "cr": CR, "sebs": SEBS, "mns": MNS, "suns": SUNS}
+#: MNS activations: the unrolled three-neuron C++ form, the C++ loop, Flux's max(αz, z)
+ACT_CPP3, ACT_CPP, ACT_JULIA = 0, 1, 2
+#: long-range modes of the neural strategies: never, always (one robot), when nobody heard
+LONG_NEVER, LONG_ALWAYS, LONG_UNHEARD = 0, 1, 2
+
+
+@dataclass
+class Packed:
+    """The kernel's inputs for one run (see :func:`pack`)."""
+
+    code: int
+    graph: dict[str, np.ndarray]
+    team: dict[str, np.ndarray]
+    fpar: np.ndarray
+    ipar: np.ndarray
+    net: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def _empty2(dtype: Any = np.float64) -> np.ndarray:
+    return np.zeros((0, 0), dtype=dtype)
+
+
+def graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, np.ndarray]:
+    """CSR arrays, per-arc shortest distance to the neighbour and direct-edge flag, the
+    hop table of the arcs that are not shortest paths, and what the strategy reads."""
+    indptr = np.ascontiguousarray(graph.indptr, dtype=np.int64)
+    indices = np.ascontiguousarray(graph.indices, dtype=np.int64)
+    lengths = np.ascontiguousarray(graph.lengths, dtype=np.float64)
+    n = graph.n_vertices
+    paths = graph.paths
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    dense = paths.dense
+    dmat = paths.matrix if dense else None
+    if dense:
+        nbdist = np.ascontiguousarray(dmat[rows, indices])
+    else:
+        nbdist = ball_distances(indptr, indices, lengths, hops=1)
+    direct = lengths <= nbdist * (1 + 1e-12)
+    hop_keys, hop_vals = _hop_table(graph, indptr, indices, direct)
+    out = {"indptr": indptr, "indices": indices, "lengths": lengths,
+           "positions": np.ascontiguousarray(graph.positions, dtype=np.float64),
+           "nbdist": nbdist, "direct": direct, "hop_keys": hop_keys, "hop_vals": hop_vals,
+           "dmat": np.ascontiguousarray(dmat) if (dense and need_dense) else _empty2(),
+           "two_off": np.zeros(0, np.int64), "two_d": np.zeros(0), "efeat": np.zeros(0)}
+    if code == SUNS:
+        out["two_off"] = np.concatenate([[0], np.cumsum(np.diff(indptr)[indices])]).astype(np.int64)
+        if dense:
+            # for arc c→i, D(c, j) for each arc i→j
+            deg = np.diff(indptr)
+            cnt = deg[indices]
+            c_rep = np.repeat(rows, cnt)
+            q = np.concatenate([np.arange(indptr[i], indptr[i + 1]) for i in indices.tolist()]) \
+                if len(indices) else np.zeros(0, np.int64)
+            out["two_d"] = np.ascontiguousarray(dmat[c_rep, indices[q]])
+        else:
+            out["two_d"] = two_hop_distances(indptr, indices, lengths, out["two_off"])
+        # e_ij / mean edge, as SUNS's LocalViews.two_hop computes it (lens[i][j] / m)
+        out["efeat"] = lengths / graph.mean_edge_length
+    return out
+
+
+def _hop_table(graph: PatrolGraph, indptr: np.ndarray, indices: np.ndarray,
+               direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Next hops ``(u, goal) → vertex`` along the routes of the arcs whose direct edge is
+    not a shortest path, following the engine's rule at every vertex on the way (the goal
+    directly if that edge is a shortest path, else ``paths.next_hop``)."""
+    bad = np.flatnonzero(~direct)
+    if not len(bad):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    n = graph.n_vertices
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    table: dict[int, int] = {}
+    paths = graph.paths
+    for arc in bad.tolist():
+        u, w = int(rows[arc]), int(indices[arc])
+        while u != w:
+            lo, hi = int(indptr[u]), int(indptr[u + 1])
+            k = lo + int(np.searchsorted(indices[lo:hi], w))
+            if k < hi and indices[k] == w and direct[k]:
+                nxt = w
+            else:
+                nxt = paths.next_hop(u, w)
+                table[u * n + w] = nxt
+            u = nxt
+    keys = np.array(sorted(table), dtype=np.int64)
+    return keys, np.array([table[k] for k in keys.tolist()], dtype=np.int64)
+
+
+def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
+    """``paths.eccentricity(v)`` for each vertex (δ of the neural strategies)."""
+    return np.array([graph.paths.eccentricity(int(v)) for v in vertices.tolist()], dtype=np.float64)
+
+
+def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.ndarray]:
+    """The engine's random streams (SeedSequence spawn: motion, comm, one per robot)."""
+    ss = np.random.SeedSequence(seed)
+    _motion_ss, comm_ss, *agent_ss = ss.spawn(2 + n_agents)
+    mt = mt_state(random.Random(int(comm_ss.generate_state(1)[0])))
+    pcg = np.stack([pcg_state(np.random.default_rng(s)) for s in agent_ss])
+    return {"starts": np.asarray(starts, dtype=np.int64), "mt": mt, "pcg": pcg}
+
+
+# indices into fpar / ipar
+F_SPEED, F_DURATION, F_LOSS, F_RANGE2, F_DELAY, F_PENALTY, F_TTL, F_BOUND, F_G1, F_G2, \
+    F_LOGK, F_C0, F_C1, F_SLOPE, F_OB1, F_OB2 = range(16)
+N_F = 16
+I_PER_MESSAGE, I_HAS_RANGE, I_HAS_TTL, I_NORM_CURRENT, I_LONG, I_ACT = range(6)
+N_I = 6
+
+
+def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: list[int],
+         *, duration: float, seed: int, speed: float, loss: float, loss_mode: str,
+         comm_range: float | None, delay: float) -> Packed:
+    """Everything the kernel needs for one run. ``params``: the strategy's parsed Params."""
+    code = CODES[strategy]
+    fpar = np.zeros(N_F)
+    ipar = np.zeros(N_I, dtype=np.int64)
+    fpar[F_SPEED], fpar[F_DURATION], fpar[F_LOSS], fpar[F_DELAY] = speed, duration, loss, delay
+    fpar[F_RANGE2] = 0.0 if comm_range is None else comm_range * comm_range
+    ipar[I_PER_MESSAGE] = loss_mode == "per_message"
+    ipar[I_HAS_RANGE] = comm_range is not None
+    net: dict[str, np.ndarray] = {}
+    need_dense = False
+    if code in (MNS, SUNS):
+        net, need_dense = _neural(graph, strategy, params, n_agents, fpar, ipar)
+    if code in (MNS, SUNS, SEBS):
+        ttl = params.intent_ttl
+        ipar[I_HAS_TTL] = ttl is not None
+        if ttl is not None:
+            shortest = float(graph.lengths.min()) / float(speed)
+            fpar[F_TTL], fpar[F_BOUND] = ttl, ttl * max(1.0, shortest)
+    g = graph_arrays(graph, code, need_dense)
+    if code == SEBS:
+        net = _sebs(graph, params, n_agents, fpar)
+    if code in (MNS, SUNS):
+        which = np.arange(graph.n_vertices) if ipar[I_NORM_CURRENT] else np.asarray(starts)
+        ecc = eccentricities(graph, np.unique(which))
+        full = np.zeros(graph.n_vertices)
+        full[np.unique(which)] = ecc
+        net["ecc"] = full
+    return Packed(code, g, team_arrays(n_agents, seed, starts), fpar, ipar, net)
+
+
+def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
+            fpar: np.ndarray, ipar: np.ndarray) -> tuple[dict[str, np.ndarray], bool]:
+    from mrpatrol.strategies.neural import resolve_weights
+
+    fpar[F_PENALTY] = float(params.intention_penalty)
+    ipar[I_NORM_CURRENT] = params.distance_norm == "current"
+    if n_agents == 1:
+        ipar[I_LONG] = LONG_ALWAYS
+    elif params.long_range == "no_intentions":
+        ipar[I_LONG] = LONG_UNHEARD
+    model = "mns" if strategy == "mns" else "sun"
+    w = resolve_weights(params.weights, model, strategy)
+    net: dict[str, np.ndarray] = {}
+    if strategy == "mns":
+        neurons = np.array([(n.a, n.b, n.alpha) for n in w.neurons], dtype=np.float64).reshape(-1, 3)
+        act = params.activation
+        ipar[I_ACT] = (ACT_CPP3 if len(neurons) == 3 else ACT_CPP) if act == "cpp" else ACT_JULIA
+        net["neurons"] = neurons
+    else:
+        net["f1"] = _mlp_rows(w.f1_hidden, w.f1_out)
+        net["f2"] = _mlp_rows(w.f2_hidden, w.f2_out)
+        fpar[F_C0], fpar[F_C1], fpar[F_SLOPE] = w.c0, w.c1, w.slope
+        fpar[F_OB1] = w.f1_out.bias[0] if w.f1_out.bias else 0.0
+        fpar[F_OB2] = w.f2_out.bias[0] if w.f2_out.bias else 0.0
+    return net, ipar[I_LONG] != LONG_NEVER
+
+
+def _mlp_rows(hidden: Any, out: Any) -> np.ndarray:
+    """Rows ``(w_0, …, w_{in-1}, bias, w_out)`` per hidden unit, as ``_scalar_mlp`` has them."""
+    hb = hidden.bias or [0.0] * hidden.n_out
+    return np.array([(*w, b, wo) for w, b, wo in zip(hidden.W, hb, out.W[0], strict=True)],
+                    dtype=np.float64)
+
+
+def _sebs(graph: PatrolGraph, params: Any, n_agents: int, fpar: np.ndarray) -> dict[str, np.ndarray]:
+    from mrpatrol.strategies.bayes import BayesRule
+    from mrpatrol.strategies.sebs import intention_factors
+
+    rule = BayesRule(params, graph, n_agents)
+    fpar[F_G1], fpar[F_G2], fpar[F_LOGK] = rule.G1, rule.G2, rule.log_scale
+    den = np.fromiter((c for row in rule.denominators for c in row), dtype=np.float64,
+                      count=len(graph.indices))
+    return {"den": den, "factors": np.asarray(intention_factors(n_agents), dtype=np.float64)}
+
+

@@ -1,0 +1,43 @@
+"""Scenario → packed arrays → kernel → :class:`~mrpatrol.sim.trace.Trace`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mrpatrol.graph.core import PatrolGraph
+from mrpatrol.sim.compiled.kernel import run
+from mrpatrol.sim.compiled.pack import pack
+from mrpatrol.sim.trace import Trace
+
+#: the largest initial output capacity (rows); the kernel grows its arrays beyond it
+MAX_INITIAL_ROWS = 1 << 24
+
+
+def _capacity(graph: PatrolGraph, n_agents: int, duration: float, speed: float) -> int:
+    est = duration * n_agents * speed / graph.mean_edge_length
+    return int(min(MAX_INITIAL_ROWS, est * 1.15 + n_agents + 64))
+
+
+def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_cls: type) -> Trace:
+    """Run a supported scenario (see :func:`~mrpatrol.sim.compiled.unsupported_reason`)
+    and return the Trace the Python engine would have returned."""
+    params = strategy_cls.parse_params(dict(scenario.params))
+    p = pack(graph, scenario.strategy, params, scenario.n_agents, list(starts),
+             duration=float(scenario.duration), seed=int(scenario.seed), speed=float(scenario.speed),
+             loss=float(scenario.loss), loss_mode=scenario.loss_mode, comm_range=scenario.comm_range,
+             delay=float(scenario.delay))
+    g, net = p.graph, p.net
+    zeros2 = np.zeros((0, 0))
+    out = run(p.code, g["indptr"], g["indices"], g["lengths"], g["positions"], g["nbdist"], g["direct"],
+              g["hop_keys"], g["hop_vals"], g["dmat"], g["two_off"], g["two_d"], g["efeat"],
+              p.team["starts"], p.team["mt"], p.team["pcg"], p.fpar, p.ipar,
+              net.get("neurons", zeros2), net.get("f1", zeros2), net.get("f2", zeros2),
+              net.get("ecc", np.zeros(0)), net.get("den", np.zeros(0)), net.get("factors", np.zeros(0)),
+              _capacity(graph, scenario.n_agents, scenario.duration, scenario.speed))
+    vt, va, vv, vg, la, ls, le, lf, lt, sent, delivered, lost = out
+    return Trace(graph=graph, n_agents=scenario.n_agents, duration=float(scenario.duration),
+                 starts=np.asarray(starts, np.int32), visit_time=vt, visit_agent=va, visit_vertex=vv,
+                 visit_goal=vg, leg_agent=la, leg_start=ls, leg_end=le, leg_from=lf, leg_to=lt,
+                 messages_sent=sent, messages_delivered=delivered, messages_lost=lost)

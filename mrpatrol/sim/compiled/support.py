@@ -1,0 +1,84 @@
+"""Which scenarios the compiled engine runs, and why not the others (one line each).
+
+Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS and random
+walk with any of their parameters (except SUNS's long-range single-robot step, whose
+vectorised numpy inference goes through BLAS, and MNS's on graphs above the dense-matrix
+limit); loss per recipient or per message, range and delay; no world events. Everything
+else — a strategy registered by a third party or replaced under a built-in name, speed
+noise, events, any Scenario field this module does not know set away from its default
+(options added after it) — runs on the Python engine.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from typing import Any
+
+from mrpatrol.graph.core import PatrolGraph
+
+#: the built-in classes the kernel replays, by registry name
+SUPPORTED = {
+    "random": "mrpatrol.strategies.random_walk.RandomWalk",
+    "cr": "mrpatrol.strategies.cr.ConscientiousReactive",
+    "sebs": "mrpatrol.strategies.sebs.SEBS",
+    "mns": "mrpatrol.strategies.mns.MNS",
+    "suns": "mrpatrol.strategies.suns.SUNS",
+}
+#: Scenario fields the compiled engine implements (any other must be at its default)
+HANDLED_FIELDS = frozenset({
+    "map", "strategy", "params", "n_agents", "starts", "poses_file", "loss", "loss_mode",
+    "comm_range", "delay", "speed", "duration", "seed", "engine", "graph_knowledge",
+    "speed_noise", "events",
+})
+#: agents must fit the heap key (mrpatrol.sim.compiled.heap)
+MAX_AGENTS = 1 << 20
+#: MNS neurons summed in numpy's order for the long-range step (a plain loop below 8)
+MAX_LONG_RANGE_NEURONS = 7
+
+
+def available() -> bool:
+    """Whether numba is installed."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) -> str | None:
+    """None if the compiled engine runs ``scenario`` exactly, else why not (one line)."""
+    if not available():
+        return "numba is not installed (pip install numba)"
+    name = scenario.strategy
+    qual = f"{strategy_cls.__module__}.{strategy_cls.__qualname__}"
+    if SUPPORTED.get(name) != qual:
+        return (f"strategy {name!r} ({qual}) is not compiled; compiled: "
+                f"{', '.join(sorted(SUPPORTED))}")
+    if scenario.speed_noise != 0.0:
+        return "speed_noise is not compiled"
+    if scenario.events:
+        return "world events are not compiled"
+    fields = type(scenario).model_fields
+    for f in fields:
+        if f not in HANDLED_FIELDS and getattr(scenario, f) != fields[f].get_default(call_default_factory=True):
+            return f"scenario field {f!r} is not compiled"
+    if scenario.n_agents > MAX_AGENTS:
+        return f"more than {MAX_AGENTS} robots"
+    if name in ("mns", "suns"):
+        return _neural_reason(scenario, graph, strategy_cls)
+    return None
+
+
+def _neural_reason(scenario: Any, graph: PatrolGraph, cls: type) -> str | None:
+    p = cls.parse_params(dict(scenario.params))
+    long_range = scenario.n_agents == 1 or p.long_range == "no_intentions"
+    dense = graph.paths.dense
+    if long_range and scenario.strategy == "suns":
+        return "SUNS's long-range step (one robot, or long_range='no_intentions') is not compiled"
+    if long_range and not dense:
+        return "MNS's long-range step on a graph above the dense-matrix limit is not compiled"
+    if p.distance_norm == "current" and not dense:
+        return "distance_norm='current' on a graph above the dense-matrix limit is not compiled"
+    if long_range:
+        from mrpatrol.strategies.neural import resolve_weights
+
+        w = resolve_weights(p.weights, "mns", "mns")
+        if len(w.neurons) > MAX_LONG_RANGE_NEURONS:
+            return f"MNS's long-range step with more than {MAX_LONG_RANGE_NEURONS} neurons is not compiled"
+    return None

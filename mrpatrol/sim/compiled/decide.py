@@ -36,22 +36,21 @@ def visit(last, amin, a, v, t):
             amin[a] = -1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def oldest_visit(last, amin, a):
     if amin[a] < 0:
-        row = last[a]
-        m = row[0]
+        m = last[a, 0]
         idx = 0
-        for v in range(1, len(row)):
-            if row[v] < m:
-                m = row[v]
+        for v in range(1, last.shape[1]):
+            if last[a, v] < m:
+                m = last[a, v]
                 idx = v
         amin[a] = idx
         return m
     return last[a, amin[a]]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t):
     """Receiver ``r`` applies ``intent(reached, nxt)`` from ``s`` delivered at ``t``."""
     if t > last[r, reached]:
@@ -70,6 +69,27 @@ def apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, r, s, reached, n
 
 
 @njit(cache=True, nogil=True)
+def deliver_all(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, s, reached, nxt, arc, t):
+    """:func:`apply_intent` for the receivers ``rbuf[:nr]`` in order (one call per message:
+    the arrays are passed once, not once per receiver)."""
+    for i in range(nr):
+        r = rbuf[i]
+        if t > last[r, reached]:
+            last[r, reached] = t
+            if reached == amin[r]:
+                amin[r] = -1
+        old = intent[r, s]
+        if old != nxt:
+            if old >= 0:
+                cnt[r, old] -= 1
+            intent[r, s] = nxt
+            cnt[r, nxt] += 1
+        if has_ttl:
+            deliv[r, s] = t
+            sarc[r, s] = arc
+
+
+@njit(cache=True, nogil=True, inline="always")
 def expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t):
     """``IntentExpiry.expire`` for robot ``a``."""
     if t <= next_check[a]:
@@ -103,7 +123,7 @@ def expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, 
     next_check[a] = -np.inf
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def choose(indices, lo, hi, scores, pcg, a):
     """``Strategy.choose``: argmax with uniform tie-breaking (one draw when tied)."""
     best = scores[0]
@@ -119,7 +139,7 @@ def choose(indices, lo, hi, scores, pcg, a):
             nt += 1
     if nt == 1:
         return indices[lo + first]
-    pick = pcg_integers(pcg[a], nt)
+    pick = pcg_integers(pcg, a, nt)
     for i in range(hi - lo):
         if scores[i] == best:
             if pick == 0:
@@ -128,7 +148,7 @@ def choose(indices, lo, hi, scores, pcg, a):
     return -1  # unreachable
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def mns_unit(neurons, act, x1, x2):
     """``MNS.unit``: the unrolled C++ form for three neurons, else the loops."""
     if act == ACT_CPP3:
@@ -148,7 +168,7 @@ def mns_unit(neurons, act, x1, x2):
     return acc
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def mlp2(rows, ob, s, a, b):
     acc = ob
     for h in range(rows.shape[0]):
@@ -157,7 +177,7 @@ def mlp2(rows, ob, s, a, b):
     return acc if acc > 0 else s * acc
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def mlp3(rows, ob, s, a, b, e):
     acc = ob
     for h in range(rows.shape[0]):
@@ -196,7 +216,7 @@ def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, neurons, act, indpt
     return indices[best]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def neural_local(code_suns, last, cnt, a, c, t, inv_imax, inv_delta, penalty, indptr, indices,
                  nbdist, neurons, act, f1, f2, fp_c0, fp_c1, slope, ob1, ob2, two_off, two_d, efeat):
     """``NeuralStrategy._local_step`` with MNS's or SUNS's neighbour utilities."""
@@ -254,4 +274,4 @@ def cr_decide(last, pcg, a, c, indptr, indices, scores):
 @njit(cache=True, nogil=True)
 def random_decide(pcg, a, c, indptr, indices):
     lo, hi = indptr[c], indptr[c + 1]
-    return indices[lo + pcg_integers(pcg[a], hi - lo)]
+    return indices[lo + pcg_integers(pcg, a, hi - lo)]

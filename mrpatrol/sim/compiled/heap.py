@@ -15,20 +15,25 @@ CLASS_SHIFT, AGENT_SHIFT = 61, 40
 SEQ_MASK = (1 << 40) - 1
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def make_key(cls, agent, seq):
     return (cls << 61) | (agent << 40) | seq
 
 
 @njit(cache=True, nogil=True)
+def grow(ht, hk, hp, size):
+    """The heap's arrays with twice the room (the caller calls this when ``size`` is
+    their length, before :func:`push`)."""
+    nt = np.empty(2 * size)
+    nk = np.empty(2 * size, dtype=np.int64)
+    npl = np.empty(2 * size, dtype=np.int64)
+    nt[:size], nk[:size], npl[:size] = ht[:size], hk[:size], hp[:size]
+    return nt, nk, npl
+
+
+@njit(cache=True, nogil=True, inline="always")
 def push(ht, hk, hp, size, t, key, payload):
-    """Insert; returns the (possibly reallocated) arrays. The caller adds one to ``size``."""
-    if size == len(ht):
-        nt = np.empty(2 * size)
-        nk = np.empty(2 * size, dtype=np.int64)
-        npl = np.empty(2 * size, dtype=np.int64)
-        nt[:size], nk[:size], npl[:size] = ht[:size], hk[:size], hp[:size]
-        ht, hk, hp = nt, nk, npl
+    """Insert (room for it checked by the caller); the caller adds one to ``size``."""
     i = size
     while i > 0:
         p = (i - 1) >> 1
@@ -38,10 +43,9 @@ def push(ht, hk, hp, size, t, key, payload):
         else:
             break
     ht[i], hk[i], hp[i] = t, key, payload
-    return ht, hk, hp
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def pop(ht, hk, hp, size):
     """Remove the smallest entry (the caller subtracts one from ``size``); returns it."""
     t, key, payload = ht[0], hk[0], hp[0]

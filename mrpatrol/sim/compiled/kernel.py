@@ -16,7 +16,7 @@ import numpy as np
 from numba import njit
 
 from mrpatrol.sim.compiled import decide as D
-from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, make_key, pop, push
+from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, make_key, pop, push
 from mrpatrol.sim.compiled.pack import (
     CR,
     F_BOUND,
@@ -54,24 +54,24 @@ STAY_SECONDS = 1.0  # mrpatrol.sim.engine.STAY_SECONDS (checked by the tests)
 START_BIAS = 0.1  # mrpatrol.strategies.shared_idleness.START_BIAS (checked by the tests)
 
 
-@njit(cache=True, nogil=True)
-def next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n):
-    """``Engine._motion``'s next vertex from ``v`` towards goal ``gl``."""
-    lo, hi = indptr[v], indptr[v + 1]
-    k = lo + np.searchsorted(indices[lo:hi], gl)
-    if k < hi and indices[k] == gl and direct[k]:
-        return gl, k
-    key = v * n + gl
-    j = np.searchsorted(hop_keys, key)
-    nxt = hop_vals[j]
-    k = lo + np.searchsorted(indices[lo:hi], nxt)
-    return nxt, k
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _arc(v, w, indptr, indices):
-    lo, hi = indptr[v], indptr[v + 1]
-    return lo + np.searchsorted(indices[lo:hi], w)
+    """The arc v→w (its CSR index), or -1; a linear scan (degrees are small)."""
+    for k in range(indptr[v], indptr[v + 1]):
+        if indices[k] == w:
+            return k
+    return -1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n):
+    """``Engine._motion``'s next vertex from ``v`` towards goal ``gl`` and the arc to it."""
+    k = _arc(v, gl, indptr, indices)
+    if k >= 0 and direct[k]:
+        return gl, k
+    j = np.searchsorted(hop_keys, v * n + gl)
+    nxt = hop_vals[j]
+    return nxt, _arc(v, nxt, indptr, indices)
 
 
 @njit(cache=True, nogil=True)
@@ -81,7 +81,7 @@ def _grow_f(a, n):
     return b
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _position(leg, a, t):
     t0, t1 = leg[a, 0], leg[a, 1]
     if t >= t1:
@@ -254,18 +254,15 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if send:  # CommBus.send of intent(v, nxt)
                 arc = _arc(v, nxt, indptr, indices)
                 sent[a] += 1
+                nr = 0
+                for r in range(k):
+                    if r != a:
+                        rbuf[nr] = r
+                        nr += 1
                 if ideal:
-                    delivered[a] += k - 1
-                    for r in range(k):
-                        if r != a:
-                            D.apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, r, a, v, nxt,
-                                           arc, t)
+                    delivered[a] += nr
+                    D.deliver_all(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt, arc, t)
                 else:
-                    nr = 0
-                    for r in range(k):
-                        if r != a:
-                            rbuf[nr] = r
-                            nr += 1
                     if has_range:
                         sx, sy = _position(leg, a, t)
                         kept = 0
@@ -292,9 +289,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         lost[a] += n0 - nr
                     if delay == 0.0:
                         delivered[a] += nr
-                        for i in range(nr):
-                            D.apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf[i], a, v,
-                                           nxt, arc, t)
+                        D.deliver_all(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt,
+                                      arc, t)
                     elif nr > 0:
                         if nm == mcap:
                             msg2 = np.empty((2 * mcap, 4), dtype=np.int64)
@@ -305,7 +301,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         when = t + delay
                         for i in range(nr):
                             seq += 1
-                            ht, hk, hp = push(ht, hk, hp, hsize, when,
+                            if hsize == len(ht):
+                                ht, hk, hp = grow(ht, hk, hp, hsize)
+                            push(ht, hk, hp, hsize, when,
                                               make_key(DELIVER, rbuf[i], seq), nm)
                             hsize += 1
                         nm += 1
@@ -313,12 +311,16 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
         gl = goal[a]
         seq += 1
         if gl == v:
-            ht, hk, hp = push(ht, hk, hp, hsize, t + STAY_SECONDS, make_key(ARRIVE, a, seq), v)
+            if hsize == len(ht):
+                ht, hk, hp = grow(ht, hk, hp, hsize)
+            push(ht, hk, hp, hsize, t + STAY_SECONDS, make_key(ARRIVE, a, seq), v)
             hsize += 1
             continue
         nxt, arc = next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n)
         t1 = t + lengths[arc] / speed
-        ht, hk, hp = push(ht, hk, hp, hsize, t1, make_key(ARRIVE, a, seq), nxt)
+        if hsize == len(ht):
+            ht, hk, hp = grow(ht, hk, hp, hsize)
+        push(ht, hk, hp, hsize, t1, make_key(ARRIVE, a, seq), nxt)
         hsize += 1
         if nl == len(la):
             la, ls, le, lf, lt = (_grow_f(la, nl), _grow_f(ls, nl), _grow_f(le, nl), _grow_f(lf, nl),

@@ -18,7 +18,7 @@
 State layouts (plain arrays, so the kernels can hold one per robot):
 
 * MT: ``int64[625]`` — the 624 words, then the index;
-* PCG: ``uint64[5]`` — state high, state low, increment high, increment low, and the
+* PCG: ``uint64[k, 5]`` (one row per robot) — state high, state low, increment high, increment low, and the
   buffered 32-bit half plus 2³² when one is buffered (0 otherwise).
 """
 
@@ -88,7 +88,7 @@ def mt_random(mt: np.ndarray) -> float:
 
 # ------------------------------------------------------------------ PCG64
 def pcg_state(gen: np.random.Generator) -> np.ndarray:
-    """A PCG64-backed ``Generator``'s state as the kernels' ``uint64[5]``."""
+    """A PCG64-backed ``Generator``'s state as one row ``uint64[5]`` of the kernels' table."""
     st = gen.bit_generator.state
     if st.get("bit_generator") != "PCG64":
         raise RuntimeError(f"the compiled engine replays PCG64 only, not {st.get('bit_generator')}")
@@ -98,7 +98,7 @@ def pcg_state(gen: np.random.Generator) -> np.ndarray:
                     dtype=np.uint64)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _mul64(a, b):
     """Full 64 × 64 → 128-bit product as (high, low) uint64 words."""
     a_lo, a_hi = a & _M32, a >> _S32
@@ -114,45 +114,47 @@ def _mul64(a, b):
 
 
 @njit(cache=True, nogil=True)
-def pcg_uint64(st: np.ndarray):
-    """PCG64's next 64-bit output: step the LCG, then XSL-RR of the new state."""
-    hi, lo = st[0], st[1]
+def pcg_uint64(st: np.ndarray, a: int):
+    """PCG64's next 64-bit output (stream ``a``, row of ``st``): step the LCG, then XSL-RR
+    of the new state."""
+    hi, lo = st[a, 0], st[a, 1]
     p_hi, p_lo = _mul64(lo, _MUL_LO)
     p_hi = p_hi + lo * _MUL_HI + hi * _MUL_LO
-    n_lo = p_lo + st[3]
+    n_lo = p_lo + st[a, 3]
     carry = _ONE if n_lo < p_lo else _ZERO
-    n_hi = p_hi + st[2] + carry
-    st[0], st[1] = n_hi, n_lo
+    n_hi = p_hi + st[a, 2] + carry
+    st[a, 0], st[a, 1] = n_hi, n_lo
     x = n_hi ^ n_lo
     rot = n_hi >> _S58
     return (x >> rot) | (x << ((_S64M + _ONE - rot) & _S64M))
 
 
 @njit(cache=True, nogil=True)
-def pcg_uint32(st: np.ndarray) -> int:
+def pcg_uint32(st: np.ndarray, a: int) -> int:
     """numpy's ``next_uint32`` of PCG64: the low half of a fresh 64-bit output, the high
     half on the next call."""
-    if st[4] != _ZERO:
-        v = st[4] & _M32
-        st[4] = _ZERO
+    if st[a, 4] != _ZERO:
+        v = st[a, 4] & _M32
+        st[a, 4] = _ZERO
         return np.int64(v)
-    x = pcg_uint64(st)
-    st[4] = (x >> _S32) | _HAS
+    x = pcg_uint64(st, a)
+    st[a, 4] = (x >> _S32) | _HAS
     return np.int64(x & _M32)
 
 
 @njit(cache=True, nogil=True)
-def pcg_integers(st: np.ndarray, n: int) -> int:
-    """``Generator.integers(n)`` for 1 ≤ n < 2³¹ (numpy's 32-bit Lemire path)."""
+def pcg_integers(st: np.ndarray, a: int, n: int) -> int:
+    """``Generator.integers(n)`` from stream ``a`` (row of ``st``), for 1 ≤ n < 2³¹
+    (numpy's 32-bit Lemire path)."""
     rng = n - 1
     if rng == 0:
         return 0
     excl = rng + 1
-    m = pcg_uint32(st) * excl
+    m = pcg_uint32(st, a) * excl
     left = m & 0xFFFFFFFF
     if left < excl:
         threshold = (0xFFFFFFFF - rng) % excl
         while left < threshold:
-            m = pcg_uint32(st) * excl
+            m = pcg_uint32(st, a) * excl
             left = m & 0xFFFFFFFF
     return m >> 32

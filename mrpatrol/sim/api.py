@@ -34,6 +34,13 @@ class SimulationResult:
     @cached_property
     def idleness(self) -> np.ndarray:
         """Instantaneous idleness at every second: float32, shape (duration+1, n_vertices)."""
+        if self.scenario is not None and self.scenario.engine != "python":
+            from mrpatrol.sim.compiled import available
+
+            if available():  # #16: the same matrix, in one compiled pass
+                from mrpatrol.sim.compiled.idleness import idleness_matrix
+
+                return idleness_matrix(self.trace)
         return metrics.idleness_matrix(self.trace)
 
     @property

@@ -29,15 +29,38 @@ from mrpatrol.sim.compiled.rng import pcg_integers
 
 
 @njit(cache=True, nogil=True, inline="always")
-def visit(last, amin, a, v, t):
+def to_back(link, r, v):
+    """Move vertex ``v`` to the back of robot ``r``'s recency list (a circular doubly
+    linked list with its sentinel at index ``n``; ``link[r, x] = (previous, next)``)."""
+    n = link.shape[1] - 1
+    p, q = link[r, v, 0], link[r, v, 1]
+    link[r, p, 1] = q
+    link[r, q, 0] = p
+    tail = link[r, n, 0]
+    link[r, tail, 1] = v
+    link[r, v, 0] = tail
+    link[r, v, 1] = n
+    link[r, n, 0] = v
+
+
+@njit(cache=True, nogil=True, inline="always")
+def visit(last, amin, link, lru, a, v, t):
     if t > last[a, v]:
         last[a, v] = t
         if v == amin[a]:
             amin[a] = -1
+        if lru:
+            to_back(link, a, v)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def oldest_visit(last, amin, a):
+def oldest_visit(last, amin, link, lru, a):
+    """``IdlenessBelief.oldest_visit``: the earliest last-visit time. Large graphs read it
+    from the front of the recency list (every update sets a last visit to the current
+    time, which no other entry exceeds, so the least recently updated vertex holds the
+    minimum); small ones scan, caching the argmin as the Python belief does."""
+    if lru:
+        return last[a, link[a, link.shape[1] - 1, 1]]
     if amin[a] < 0:
         m = last[a, 0]
         idx = 0
@@ -51,12 +74,14 @@ def oldest_visit(last, amin, a):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t):
+def apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t):
     """Receiver ``r`` applies ``intent(reached, nxt)`` from ``s`` delivered at ``t``."""
     if t > last[r, reached]:
         last[r, reached] = t
         if reached == amin[r]:
             amin[r] = -1
+        if lru:
+            to_back(link, r, reached)
     old = intent[r, s]
     if old != nxt:
         if old >= 0:
@@ -69,7 +94,8 @@ def apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, r, s, reached, n
 
 
 @njit(cache=True, nogil=True)
-def deliver_all(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, s, reached, nxt, arc, t):
+def deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, s, reached, nxt, arc,
+                t):
     """:func:`apply_intent` for the receivers ``rbuf[:nr]`` in order (one call per message:
     the arrays are passed once, not once per receiver)."""
     for i in range(nr):
@@ -78,6 +104,8 @@ def deliver_all(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, s, reac
             last[r, reached] = t
             if reached == amin[r]:
                 amin[r] = -1
+            if lru:
+                to_back(link, r, reached)
         old = intent[r, s]
         if old != nxt:
             if old >= 0:

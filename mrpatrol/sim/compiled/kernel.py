@@ -52,6 +52,8 @@ from mrpatrol.sim.compiled.rng import mt_random
 
 STAY_SECONDS = 1.0  # mrpatrol.sim.engine.STAY_SECONDS (checked by the tests)
 START_BIAS = 0.1  # mrpatrol.strategies.shared_idleness.START_BIAS (checked by the tests)
+#: above this many vertices the neural strategies' idlest vertex comes from recency lists
+LRU_MIN_VERTICES = 256
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -114,6 +116,14 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     beliefs = code != RANDOM
     last = np.zeros((k if beliefs else 0, n))
     amin = np.full(k, -1, dtype=np.int64)
+    # recency lists for the idlest vertex on large graphs (see decide.oldest_visit)
+    lru = neural and n > LRU_MIN_VERTICES
+    link = np.zeros((k if lru else 0, n + 1, 2), dtype=np.int32)
+    if lru:
+        for a in range(k):
+            for v in range(n + 1):
+                link[a, v, 0] = v - 1 if v > 0 else n
+                link[a, v, 1] = v + 1 if v < n else 0
     kk = k if messaging else 0
     intent = np.full((kk, k), -1, dtype=np.int64)
     cnt = np.zeros((kk, n), dtype=np.int64)
@@ -200,7 +210,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if (key >> 61) == DELIVER:
                 s = msg[payload, 0]
                 delivered[s] += 1
-                D.apply_intent(last, amin, intent, cnt, deliv, sarc, has_ttl, a, s, msg[payload, 1],
+                D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s, msg[payload, 1],
                                msg[payload, 2], msg[payload, 3], t)
                 continue
             v = payload
@@ -212,28 +222,28 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
         # ------------------------------------------------ the robot's callback
         if not arriving_goal:  # on_pass
             if beliefs:
-                D.visit(last, amin, a, v, t)
+                D.visit(last, amin, link, lru, a, v, t)
         else:  # on_arrival
             send = False
             if code == RANDOM:
                 nxt = D.random_decide(pcg, a, v, indptr, indices)
             elif code == CR:
-                D.visit(last, amin, a, v, t)
+                D.visit(last, amin, link, lru, a, v, t)
                 nxt = D.cr_decide(last, pcg, a, v, indptr, indices, scores)
             elif code == SEBS:
-                D.visit(last, amin, a, v, t)
+                D.visit(last, amin, link, lru, a, v, t)
                 if has_ttl:
                     D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 nxt = D.sebs_decide(last, cnt, pcg, a, v, t, indptr, indices, den, g1, g2, logk,
                                     factors, scores)
                 send = True
             else:
-                D.visit(last, amin, a, v, t)
+                D.visit(last, amin, link, lru, a, v, t)
                 if norm_current:
                     inv_delta[a] = 1.0 / ecc[v]
                 if has_ttl and t > next_check[a]:
                     D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
-                imax = t - D.oldest_visit(last, amin, a)
+                imax = t - D.oldest_visit(last, amin, link, lru, a)
                 inv_imax = 1.0 / imax if imax > 0 else 1.0
                 go_long = long_mode == LONG_ALWAYS
                 if long_mode == LONG_UNHEARD:
@@ -261,7 +271,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         nr += 1
                 if ideal:
                     delivered[a] += nr
-                    D.deliver_all(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt, arc, t)
+                    D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt, arc, t)
                 else:
                     if has_range:
                         sx, sy = _position(leg, a, t)
@@ -289,7 +299,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         lost[a] += n0 - nr
                     if delay == 0.0:
                         delivered[a] += nr
-                        D.deliver_all(last, amin, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt,
+                        D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt,
                                       arc, t)
                     elif nr > 0:
                         if nm == mcap:

@@ -11,7 +11,7 @@ each robot's random streams from the engine's SeedSequence spawn.
 
 from __future__ import annotations
 
-import math
+
 import random
 from dataclasses import dataclass, field
 from typing import Any
@@ -114,8 +114,15 @@ def _hop_table(graph: PatrolGraph, indptr: np.ndarray, indices: np.ndarray,
 
 
 def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
-    """``paths.eccentricity(v)`` for each vertex (δ of the neural strategies)."""
-    return np.array([graph.paths.eccentricity(int(v)) for v in vertices.tolist()], dtype=np.float64)
+    """``paths.eccentricity(v)`` for each vertex (δ of the neural strategies); on large
+    graphs from one csgraph call for all of them (the rows ``ShortestPaths`` computes one
+    at a time, the same Dijkstra)."""
+    if graph.paths.dense or len(vertices) == 0:
+        return np.array([graph.paths.eccentricity(int(v)) for v in vertices.tolist()], dtype=np.float64)
+    from scipy.sparse import csgraph
+
+    rows = csgraph.dijkstra(graph.csr, directed=False, indices=np.asarray(vertices, dtype=np.int64))
+    return np.asarray(rows.max(axis=1), dtype=np.float64).reshape(-1)
 
 
 def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.ndarray]:

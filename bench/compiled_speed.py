@@ -62,7 +62,7 @@ def _child(args: argparse.Namespace) -> None:
         kw = dict(strategy=args.strategy, n_agents=12, duration=21600.0, seed=0,
                   starts="DIAG_floor1_12_0", weights=weights)
         times = []
-        for i in range(args.repeats + 1):
+        for _ in range(args.repeats + 1):
             w, c = time.perf_counter(), time.process_time()
             r = mrpatrol.simulate(graph, engine="compiled", **kw)
             r.idleness  # noqa: B018

@@ -102,7 +102,8 @@ def scenarios(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
     if strategy in ("mns", "suns"):
         kw.update(draw(NEURAL), weights=str(WEIGHTS))
         if strategy == "mns":
-            kw.update(draw(st.fixed_dictionaries({}, optional={"activation": st.sampled_from(["cpp", "julia"])})))
+            act = st.sampled_from(["cpp", "julia"])
+            kw.update(draw(st.fixed_dictionaries({}, optional={"activation": act})))
         elif kw["n_agents"] == 1 or kw.get("long_range") == "no_intentions":
             kw["n_agents"] = max(2, kw["n_agents"])
             kw["long_range"] = "single_agent"   # SUNS's long-range step is not compiled

@@ -69,7 +69,24 @@ class SimulationResult:
     @cached_property
     def _summary(self) -> dict[str, Any]:
         """metrics.summary, on the idleness matrix if already built, else streamed."""
-        return metrics.summary(self.trace, self.__dict__.get("idleness"))
+        mat = self.__dict__.get("idleness")
+        if mat is None:
+            mat = self._compiled_matrix()
+        return metrics.summary(self.trace, mat)
+
+    def _compiled_matrix(self) -> np.ndarray | None:
+        """#16: the matrix :func:`metrics.summary` would build itself (it reads it up to
+        ``MATRIX_SUMMARY_BYTES``), from the compiled pass; None to leave it to summary."""
+        if self.scenario is None or self.scenario.engine == "python":
+            return None
+        from mrpatrol.sim.compiled import available
+
+        size = self.trace.n_samples * self.trace.n_vertices * 4
+        if not available() or size > min(metrics.idleness.MATRIX_SUMMARY_BYTES, budget.memory_limit()):
+            return None
+        from mrpatrol.sim.compiled.idleness import idleness_matrix
+
+        return idleness_matrix(self.trace)
 
     @cached_property
     def interval_mean_idleness(self) -> float:

@@ -24,7 +24,7 @@ import math
 import numpy as np
 from numba import njit
 
-from mrpatrol.sim.compiled.pack import ACT_CPP, ACT_CPP3
+from mrpatrol.sim.compiled.pack import ACT_CPP, ACT_CPP3, ACT_JULIA
 from mrpatrol.sim.compiled.rng import pcg_integers
 
 
@@ -226,7 +226,7 @@ def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, neurons, act, indpt
         u = 0.0
         for k in range(neurons.shape[0]):
             z = x1 * neurons[k, 0] + x2 * neurons[k, 1]
-            if act == ACT_CPP or act == ACT_CPP3:
+            if act != ACT_JULIA:
                 y = z if z > 0 else neurons[k, 2] * z
             else:
                 az = neurons[k, 2] * z

@@ -107,7 +107,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     ttl, bound, penalty = fpar[F_TTL], fpar[F_BOUND], fpar[F_PENALTY]
     g1, g2, logk = fpar[F_G1], fpar[F_G2], fpar[F_LOGK]
     c0, c1, slope, ob1, ob2 = fpar[F_C0], fpar[F_C1], fpar[F_SLOPE], fpar[F_OB1], fpar[F_OB2]
-    neural = code == MNS or code == SUNS
+    neural = code >= MNS  # MNS or SUNS
     messaging = neural or code == SEBS
     is_suns = code == SUNS
     ideal = loss == 0.0 and not has_range and delay == 0.0
@@ -210,8 +210,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if (key >> 61) == DELIVER:
                 s = msg[payload, 0]
                 delivered[s] += 1
-                D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s, msg[payload, 1],
-                               msg[payload, 2], msg[payload, 3], t)
+                D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
+                               msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
                 continue
             v = payload
             arriving_goal = v == goal[a]
@@ -271,7 +271,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         nr += 1
                 if ideal:
                     delivered[a] += nr
-                    D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt, arc, t)
+                    D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v,
+                                  nxt, arc, t)
                 else:
                     if has_range:
                         sx, sy = _position(leg, a, t)
@@ -299,8 +300,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         lost[a] += n0 - nr
                     if delay == 0.0:
                         delivered[a] += nr
-                        D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v, nxt,
-                                      arc, t)
+                        D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr,
+                                      a, v, nxt, arc, t)
                     elif nr > 0:
                         if nm == mcap:
                             msg2 = np.empty((2 * mcap, 4), dtype=np.int64)

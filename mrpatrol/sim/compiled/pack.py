@@ -11,7 +11,6 @@ each robot's random streams from the engine's SeedSequence spawn.
 
 from __future__ import annotations
 
-
 import random
 from dataclasses import dataclass, field
 from typing import Any

@@ -55,8 +55,8 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
     if scenario.events:
         return "world events are not compiled"
     fields = type(scenario).model_fields
-    for f in fields:
-        if f not in HANDLED_FIELDS and getattr(scenario, f) != fields[f].get_default(call_default_factory=True):
+    for f, info in fields.items():
+        if f not in HANDLED_FIELDS and getattr(scenario, f) != info.get_default(call_default_factory=True):
             return f"scenario field {f!r} is not compiled"
     if scenario.n_agents > MAX_AGENTS:
         return f"more than {MAX_AGENTS} robots"

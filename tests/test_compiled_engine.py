@@ -137,8 +137,14 @@ def test_compiled_equals_python_on_the_paper_maps(kw: dict[str, Any]) -> None:
 
 def test_large_graph_uses_the_bounded_searches() -> None:
     """Above the dense-matrix limit distances come from the compiled bounded Dijkstra."""
+    from mrpatrol.sim.compiled.pack import eccentricities
+
     g = generators.random_euclidean(2300, 4000, seed=3)
     assert not g.paths.dense
+    some = np.array([0, 7, 1999, 2299])
+    got = eccentricities(g, some)
+    want = [g.paths.eccentricity(int(v)) for v in some]
+    assert got.tolist() == want, f"compiled eccentricities {got.tolist()} != csgraph's {want}"
     for strategy in ("mns", "suns", "sebs", "cr"):
         extra = {"weights": str(need(WEIGHTS))} if strategy in ("mns", "suns") else {}
         py, co = run_both(g, strategy=strategy, n_agents=5, duration=150.0, seed=4, delay=0.5, **extra)

@@ -127,3 +127,26 @@ def two_hop_distances(indptr, indices, lengths, two_off):
             dist[touched[t]] = np.inf
             done[touched[t]] = False
     return out
+
+
+@njit(cache=True, nogil=True)
+def eccentricities(indptr, indices, lengths, sources):
+    """Largest shortest-path distance from each source (full Dijkstra searches)."""
+    n = len(indptr) - 1
+    out = np.empty(len(sources))
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, dtype=np.bool_)
+    touched = np.empty(n, dtype=np.int64)
+    cap = len(indices) + 1
+    hd = np.empty(cap)
+    hv = np.empty(cap, dtype=np.int64)
+    for i in range(len(sources)):
+        nt = _ball(sources[i], np.inf, indptr, indices, lengths, dist, done, touched, hd, hv)
+        m = 0.0
+        for j in range(nt):
+            if dist[touched[j]] > m:
+                m = dist[touched[j]]
+            dist[touched[j]] = np.inf
+            done[touched[j]] = False
+        out[i] = m if nt == n else np.inf
+    return out

@@ -126,7 +126,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 link[a, v, 1] = v + 1 if v < n else 0
     kk = k if messaging else 0
     intent = np.full((kk, k), -1, dtype=np.int64)
-    cnt = np.zeros((kk, n), dtype=np.int64)
+    cnt = np.zeros((kk, n), dtype=np.int32)
     deliv = np.full((kk, k), np.inf)
     sarc = np.full((kk, k), -1, dtype=np.int64)
     next_check = np.full(k, -np.inf if has_ttl else np.inf)

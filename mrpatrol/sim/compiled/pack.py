@@ -114,14 +114,15 @@ def _hop_table(graph: PatrolGraph, indptr: np.ndarray, indices: np.ndarray,
 
 def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
     """``paths.eccentricity(v)`` for each vertex (δ of the neural strategies); on large
-    graphs from one csgraph call for all of them (the rows ``ShortestPaths`` computes one
-    at a time, the same Dijkstra)."""
+    graphs from compiled full Dijkstra searches (the same distances as the csgraph rows
+    ``ShortestPaths`` computes, see :mod:`.dijkstra`)."""
     if graph.paths.dense or len(vertices) == 0:
         return np.array([graph.paths.eccentricity(int(v)) for v in vertices.tolist()], dtype=np.float64)
-    from scipy.sparse import csgraph
+    from mrpatrol.sim.compiled.dijkstra import eccentricities as ecc
 
-    rows = csgraph.dijkstra(graph.csr, directed=False, indices=np.asarray(vertices, dtype=np.int64))
-    return np.asarray(rows.max(axis=1), dtype=np.float64).reshape(-1)
+    return ecc(np.ascontiguousarray(graph.indptr, dtype=np.int64),
+               np.ascontiguousarray(graph.indices, dtype=np.int64),
+               np.ascontiguousarray(graph.lengths, dtype=np.float64), np.asarray(vertices, dtype=np.int64))
 
 
 def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.ndarray]:

@@ -276,3 +276,44 @@ def test_constants_match_the_python_engine() -> None:
 
     assert kernel.STAY_SECONDS == engine.STAY_SECONDS
     assert kernel.START_BIAS == shared_idleness.START_BIAS
+
+
+def test_cache_directory_choice(monkeypatch: pytest.MonkeyPatch, tmp_path: Any) -> None:
+    from mrpatrol.sim.compiled import cachedir
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
+    assert cachedir.configure() == str(tmp_path / "mine"), "a user's NUMBA_CACHE_DIR must win"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    digest = cachedir.source_digest()
+    assert len(digest) == 16 and int(digest, 16) >= 0
+    assert cachedir.user_cache_dir() == tmp_path / "xdg" / "mrpatrol" / "numba"
+
+
+def test_random_streams_replay_python_and_numpy() -> None:
+    import random
+
+    from mrpatrol.sim.compiled.rng import mt_random, mt_state, pcg_integers, pcg_state
+
+    for seed in (0, 1, 2**32 - 1, 123456789):
+        r = random.Random(seed)
+        st = mt_state(r)
+        for i in range(700):  # past one twist of the 624-word state
+            assert mt_random(st) == r.random(), f"MT19937 differs from random.Random({seed}) at draw {i}"
+    for seed in (0, 5, 99):
+        g = np.random.default_rng(seed)
+        st = pcg_state(g)[None, :].copy()
+        for i in range(3000):
+            n = 1 + (i * 7919) % 17
+            got = pcg_integers(st, 0, n)
+            assert got == g.integers(n), f"PCG64 integers({n}) differs (seed {seed}, draw {i})"
+
+
+def test_compiled_idleness_matrix_equals_the_reference() -> None:
+    from mrpatrol import metrics
+    from mrpatrol.sim.compiled.idleness import idleness_matrix
+
+    for duration, speed in ((10.0, 1.0), (37.25, 0.7), (600.5, 2.3)):
+        tr = mrpatrol.simulate("cycle:5:2.5", "cr", n_agents=2, duration=duration, speed=speed).trace
+        a, b = metrics.idleness_matrix(tr), idleness_matrix(tr)
+        same = a.dtype == b.dtype and np.array_equal(a, b)
+        assert same, f"idleness matrices differ ({duration} s, {speed} m/s)"

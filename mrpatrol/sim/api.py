@@ -191,7 +191,9 @@ def simulate(graph: PatrolGraph | str | Path | Scenario, *args: Any,
         ``seed``, ``speed``, ``starts``, ``loss``, ``comm_range``, ``delay``,
         ``speed_noise``, ``loss_mode``, ``poses_file``, ``events`` (a list of event dicts
         or models, docs/open-world.md; validated against the map up front, errors name
-        ``events[i]``), ``graph_knowledge``, ...; the first nine may also be
+        ``events[i]``), ``graph_knowledge``, ``engine`` (``"auto"``: the compiled fast
+        path when it covers the scenario, bit-identical; ``"python"``; ``"compiled"``:
+        an error naming why when it does not, docs/design.md), ...; the first nine may also be
         given by position in that order), with the Scenario's defaults; every other
         keyword is a strategy parameter (e.g. ``weights="published_weights.json"``).
     progress

@@ -317,3 +317,17 @@ def test_compiled_idleness_matrix_equals_the_reference() -> None:
         a, b = metrics.idleness_matrix(tr), idleness_matrix(tr)
         same = a.dtype == b.dtype and np.array_equal(a, b)
         assert same, f"idleness matrices differ ({duration} s, {speed} m/s)"
+
+
+def test_one_kernel_signature_for_every_run() -> None:
+    """Every strategy, map and setting runs the same compiled kernel (compiled once)."""
+    from mrpatrol.sim.compiled.kernel import run
+
+    w = {"weights": str(need(WEIGHTS))}
+    mrpatrol.simulate(generators.grid(3, 4, 3.0), strategy="cr", n_agents=2, duration=60.0, engine="compiled")
+    mrpatrol.simulate(irregular_graph(), strategy="suns", n_agents=3, duration=60.0, delay=0.5,
+                      engine="compiled", **w)
+    mrpatrol.simulate(detour_graph(2), strategy="mns", n_agents=1, duration=60.0, engine="compiled", **w)
+    mrpatrol.simulate(generators.random_euclidean(2100, 2940, seed=1), strategy="sebs", n_agents=2,
+                      duration=60.0, comm_range=5.0, loss=0.5, engine="compiled")
+    assert len(run.signatures) == 1, f"the kernel was compiled for {len(run.signatures)} signatures"

@@ -41,10 +41,11 @@ def idleness_matrix(trace: Trace) -> np.ndarray:
     """:func:`mrpatrol.metrics.idleness_matrix`, compiled (falls back to it for visits that
     are not in time order)."""
     from mrpatrol import metrics
+    from mrpatrol.sim.compiled.pack import plain
 
-    times = np.ascontiguousarray(trace.visit_time, dtype=np.float64)
+    times = plain(trace.visit_time, np.float64)
     if len(times) > 1 and not bool(np.all(times[1:] >= times[:-1])):
         return metrics.idleness_matrix(trace)
     n_t, n = trace.n_samples, trace.n_vertices
     budget.check_idleness_matrix(n_t, n)
-    return _matrix(times, np.ascontiguousarray(trace.visit_vertex, dtype=np.int64), n_t, n)
+    return _matrix(times, plain(trace.visit_vertex, np.int64), n_t, n)

@@ -46,12 +46,21 @@ def _empty2(dtype: Any = np.float64) -> np.ndarray:
     return np.zeros((0, 0), dtype=dtype)
 
 
+def plain(a: np.ndarray, dtype: Any) -> np.ndarray:
+    """``a`` as a writable C-contiguous array of ``dtype`` (copied only when it is not):
+    the kernel then has one signature, compiled once, whatever the graph's arrays' flags."""
+    a = np.asarray(a)
+    if a.dtype != dtype or not a.flags.c_contiguous or not a.flags.writeable:
+        a = np.array(a, dtype=dtype, order="C")
+    return a
+
+
 def graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, np.ndarray]:
     """CSR arrays, per-arc shortest distance to the neighbour and direct-edge flag, the
     hop table of the arcs that are not shortest paths, and what the strategy reads."""
-    indptr = np.ascontiguousarray(graph.indptr, dtype=np.int64)
-    indices = np.ascontiguousarray(graph.indices, dtype=np.int64)
-    lengths = np.ascontiguousarray(graph.lengths, dtype=np.float64)
+    indptr = plain(graph.indptr, np.int64)
+    indices = plain(graph.indices, np.int64)
+    lengths = plain(graph.lengths, np.float64)
     n = graph.n_vertices
     paths = graph.paths
     rows = np.repeat(np.arange(n), np.diff(indptr))
@@ -64,9 +73,9 @@ def graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, n
     direct = lengths <= nbdist * (1 + 1e-12)
     hop_keys, hop_vals = _hop_table(graph, indptr, indices, direct)
     out = {"indptr": indptr, "indices": indices, "lengths": lengths,
-           "positions": np.ascontiguousarray(graph.positions, dtype=np.float64),
+           "positions": plain(graph.positions, np.float64),
            "nbdist": nbdist, "direct": direct, "hop_keys": hop_keys, "hop_vals": hop_vals,
-           "dmat": np.ascontiguousarray(dmat) if (dense and need_dense) else _empty2(),
+           "dmat": plain(dmat, np.float64) if (dense and need_dense) else _empty2(),
            "two_off": np.zeros(0, np.int64), "two_d": np.zeros(0), "efeat": np.zeros(0)}
     if code == SUNS:
         out["two_off"] = np.concatenate([[0], np.cumsum(np.diff(indptr)[indices])]).astype(np.int64)
@@ -120,9 +129,8 @@ def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
         return np.array([graph.paths.eccentricity(int(v)) for v in vertices.tolist()], dtype=np.float64)
     from mrpatrol.sim.compiled.dijkstra import eccentricities as ecc
 
-    return ecc(np.ascontiguousarray(graph.indptr, dtype=np.int64),
-               np.ascontiguousarray(graph.indices, dtype=np.int64),
-               np.ascontiguousarray(graph.lengths, dtype=np.float64), np.asarray(vertices, dtype=np.int64))
+    return ecc(plain(graph.indptr, np.int64), plain(graph.indices, np.int64),
+               plain(graph.lengths, np.float64), plain(vertices, np.int64))
 
 
 def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.ndarray]:

@@ -101,7 +101,7 @@ def test_trace_equals_the_golden_digest(key: str) -> None:
     diag = map_name == "DIAG_floor1"
     graph = _graph(map_name)
     weights = {"weights": str(need(WEIGHTS))} if name in ("mns", "suns") else {}
-    r = mrpatrol.simulate(graph, strategy=name, n_agents=int(n), seed=int(seed),
+    r = mrpatrol.simulate(graph, strategy=name, n_agents=int(n), seed=int(seed), engine="python",
                           duration=3600.0 if diag else 1800.0,
                           starts="DIAG_floor1_12_0" if diag else None, **SETTINGS[setting], **weights)
     got = trace_digest(r.trace)

@@ -42,6 +42,11 @@ def assert_same_trace(a: mrpatrol.Trace, b: mrpatrol.Trace, what: str) -> None:
             first = int(np.flatnonzero(x[:n] != y[:n])[0]) if (x[:n] != y[:n]).any() else n
             raise AssertionError(f"{what}: {name} differs (python {len(x)} rows, compiled {len(y)}; "
                                  f"first difference at row {first})")
+    assert a.events == b.events and a.edge_timeline == b.edge_timeline, f"{what}: world events differ"
+    assert a.graph_knowledge == b.graph_knowledge, f"{what}: graph_knowledge differs"
+    assert (a.team is None) == (b.team is None), f"{what}: one trace has a team timeline, one not"
+    for key in a.team or {}:
+        assert np.array_equal(a.team[key], b.team[key]), f"{what}: team timeline column {key} differs"
 
 
 def run_both(graph: PatrolGraph, **kw: Any) -> tuple[Any, Any]:
@@ -109,6 +114,11 @@ def scenarios(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
             kw["long_range"] = "single_agent"   # SUNS's long-range step is not compiled
     elif strategy == "sebs":
         kw.update(draw(SEBS))
+    fails = draw(st.lists(st.tuples(st.integers(0, 5), st.sampled_from([0.0, 0.5, 37.0, 100.25, 119.0])),
+                          max_size=3, unique_by=lambda x: x[0]))
+    kw["events"] = [{"kind": "fail", "at": at, "robot": r} for r, at in fails]
+    if draw(st.booleans()) and not fails:
+        kw["events"] = [{"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0]}]
     return kw
 
 
@@ -116,6 +126,7 @@ def _check(kw: dict[str, Any]) -> None:
     kw = dict(kw)
     graph = _graph(kw.pop("map"), kw.pop("map_seed"))
     kw["n_agents"] = min(kw["n_agents"], graph.n_vertices)
+    kw["events"] = [e for e in kw["events"] if e.get("robot", 0) < kw["n_agents"]]
     what = f"{kw['strategy']} on {graph.name or 'graph'}: {kw}"
     py, co = run_both(graph, **kw)
     assert_same_trace(py.trace, co.trace, what)
@@ -233,7 +244,8 @@ def test_a_subclass_of_a_compiled_strategy_runs_on_python() -> None:
 
 @pytest.mark.parametrize(("extra", "reason"), [
     ({"speed_noise": 0.1}, "speed_noise"),
-    ({"events": [{"kind": "fail", "at": 50.0, "robot": 0}]}, "events"),
+    ({"events": [{"kind": "fail", "at": 50.0, "robot": 0, "announce": True}]}, "announce"),
+    ({"events": [{"kind": "join", "at": 50.0, "vertex": 3}]}, "join"),
     ({"strategy": "suns", "n_agents": 1}, "long-range"),
 ])
 def test_unsupported_scenarios_are_named(extra: dict[str, Any], reason: str) -> None:

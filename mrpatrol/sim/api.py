@@ -145,7 +145,7 @@ def run_scenario(scenario: Scenario, graph: PatrolGraph | None = None,
     if _use_compiled(scenario, g, cls):
         from mrpatrol.sim.compiled import run_compiled
 
-        trace = run_compiled(scenario, g, starts, cls)
+        trace = run_compiled(scenario, g, starts, cls, concrete)
         if progress is not None:
             progress(scenario.duration)
     else:

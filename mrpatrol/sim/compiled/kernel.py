@@ -93,9 +93,44 @@ def _position(leg, a, t):
 
 
 @njit(cache=True, nogil=True)
+def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
+    """``OpenWorld._fail`` without a sign-off: robot ``r``'s pending arrival and deliveries
+    leave the heap (the deliveries count as lost), its current leg ends at ``t`` as a leg
+    from its last vertex to itself. Returns the new heap size."""
+    j = 0
+    for i in range(hsize):
+        if ((hk[i] >> 40) & ((1 << 21) - 1)) == r:
+            if (hk[i] >> 61) == DELIVER:
+                lost[msg[hp[i], 0]] += 1
+            continue
+        ht[j], hk[j], hp[j] = ht[i], hk[i], hp[i]
+        j += 1
+    for i in range(j // 2 - 1, -1, -1):  # heapify
+        x_t, x_k, x_p = ht[i], hk[i], hp[i]
+        c = i
+        while True:
+            ch = 2 * c + 1
+            if ch >= j:
+                break
+            if ch + 1 < j and (ht[ch + 1] < ht[ch] or (ht[ch + 1] == ht[ch] and hk[ch + 1] < hk[ch])):
+                ch += 1
+            if ht[ch] < x_t or (ht[ch] == x_t and hk[ch] < x_k):
+                ht[c], hk[c], hp[c] = ht[ch], hk[ch], hp[ch]
+                c = ch
+            else:
+                break
+        ht[c], hk[c], hp[c] = x_t, x_k, x_p
+    i = lastleg[r]
+    if i >= 0 and le[i] > t:
+        le[i] = t
+        lt[i] = lf[i]
+    return j
+
+
+@njit(cache=True, nogil=True)
 def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
         two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
-        cap):
+        fail_t, fail_r, cap):
     """Run one scenario; returns the visit, leg and message-count arrays of its Trace."""
     n = len(indptr) - 1
     k = len(starts)
@@ -142,6 +177,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             maxdeg = indptr[v + 1] - indptr[v]
     scores = np.empty(maxdeg)
     rbuf = np.empty(k, dtype=np.int64)
+    alive = np.ones(k, dtype=np.bool_)
+    ndead = 0
+    nfail, nf = len(fail_t), 0
+    lastleg = np.full(k, -1, dtype=np.int64)
     sent = np.zeros(k, dtype=np.int64)
     delivered = np.zeros(k, dtype=np.int64)
     lost = np.zeros(k, dtype=np.int64)
@@ -170,8 +209,16 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     hsize = 0
     seq = 1  # the start event took 1
 
+    # ---- world events at t = 0 come before the start
+    while nf < nfail and fail_t[nf] <= 0.0:
+        r = fail_r[nf]
+        alive[r] = False
+        ndead += 1
+        nf += 1
     # ---- t = 0: visits, on_start, first decisions
     for a in range(k):
+        if not alive[a]:
+            continue
         if nv == len(vt):
             vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
         vt[nv], va[nv], vv[nv], vg[nv] = 0.0, a, starts[a], True
@@ -197,9 +244,18 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             a = start_i
             v = starts[a]
             start_i += 1
+            if not alive[a]:
+                continue
             t = 0.0
             arriving_goal = True
         else:
+            if nf < nfail and fail_t[nf] <= duration and (hsize == 0 or fail_t[nf] <= ht[0]):
+                r = fail_r[nf]  # a world event: before everything else of its instant
+                hsize = _fail(r, fail_t[nf], ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg)
+                alive[r] = False
+                ndead += 1
+                nf += 1
+                continue
             if hsize == 0:
                 break
             t, key, payload = pop(ht, hk, hp, hsize)
@@ -266,9 +322,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 sent[a] += 1
                 nr = 0
                 for r in range(k):
-                    if r != a:
+                    if r != a and alive[r]:
                         rbuf[nr] = r
                         nr += 1
+                lost[a] += ndead  # failed robots: never receivers, counted as lost
                 if ideal:
                     delivered[a] += nr
                     D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v,
@@ -337,6 +394,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             la, ls, le, lf, lt = (_grow_f(la, nl), _grow_f(ls, nl), _grow_f(le, nl), _grow_f(lf, nl),
                                   _grow_f(lt, nl))
         la[nl], ls[nl], le[nl], lf[nl], lt[nl] = a, t, t1, v, nxt
+        lastleg[a] = nl
         nl += 1
         if has_range:
             leg[a, 0], leg[a, 1] = t, t1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -20,10 +21,14 @@ def _capacity(graph: PatrolGraph, n_agents: int, duration: float, speed: float) 
     return int(min(MAX_INITIAL_ROWS, est * 1.15 + n_agents + 64))
 
 
-def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_cls: type) -> Trace:
+def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_cls: type,
+                 events: Sequence[Any] = ()) -> Trace:
     """Run a supported scenario (see :func:`~mrpatrol.sim.compiled.unsupported_reason`)
-    and return the Trace the Python engine would have returned."""
+    and return the Trace the Python engine would have returned. ``events``: the concrete
+    events (``prepare_events``), robot fails without a sign-off only."""
     params = strategy_cls.parse_params(dict(scenario.params))
+    fail_t = np.array([float(e.at) for e in events], dtype=np.float64)
+    fail_r = np.array([int(e.robot) for e in events], dtype=np.int64)
     p = pack(graph, scenario.strategy, params, scenario.n_agents, list(starts),
              duration=float(scenario.duration), seed=int(scenario.seed), speed=float(scenario.speed),
              loss=float(scenario.loss), loss_mode=scenario.loss_mode, comm_range=scenario.comm_range,
@@ -35,9 +40,20 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
               p.team["starts"], p.team["mt"], p.team["pcg"], p.fpar, p.ipar,
               net.get("neurons", zeros2), net.get("f1", zeros2), net.get("f2", zeros2),
               net.get("ecc", np.zeros(0)), net.get("den", np.zeros(0)), net.get("factors", np.zeros(0)),
-              _capacity(graph, scenario.n_agents, scenario.duration, scenario.speed))
+              fail_t, fail_r, _capacity(graph, scenario.n_agents, scenario.duration, scenario.speed))
     vt, va, vv, vg, la, ls, le, lf, lt, sent, delivered, lost = out
     return Trace(graph=graph, n_agents=scenario.n_agents, duration=float(scenario.duration),
                  starts=np.asarray(starts, np.int32), visit_time=vt, visit_agent=va, visit_vertex=vv,
                  visit_goal=vg, leg_agent=la, leg_start=ls, leg_end=le, leg_from=lf, leg_to=lt,
-                 messages_sent=sent, messages_delivered=delivered, messages_lost=lost)
+                 messages_sent=sent, messages_delivered=delivered, messages_lost=lost,
+                 **(_world_fields(events, scenario) if events else {}))
+
+
+def _world_fields(events: Sequence[Any], scenario: Any) -> dict[str, Any]:
+    """``OpenWorld.trace_fields`` for a run whose events are robot fails."""
+    from mrpatrol.sim.events import EdgeTimeline, TeamTimeline, event_to_dict
+
+    team = TeamTimeline.from_events(tuple(events), scenario.n_agents)
+    return {"events": [event_to_dict(e) for e in events], "team": team.to_columns(),
+            "edge_timeline": EdgeTimeline.from_events(tuple(events)).to_rows(),
+            "graph_knowledge": "local" if scenario.graph_knowledge == "local" else "global"}

@@ -3,9 +3,10 @@
 Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS and random
 walk with any of their parameters (except SUNS's long-range single-robot step, whose
 vectorised numpy inference goes through BLAS, and MNS's on graphs above the dense-matrix
-limit); loss per recipient or per message, range and delay; no world events. Everything
-else — a strategy registered by a third party or replaced under a built-in name, speed
-noise, events, any Scenario field this module does not know set away from its default
+limit); loss per recipient or per message, range and delay; robots failing (``fail`` and
+``attrition`` events without ``announce``). Everything else — a strategy registered by a
+third party or replaced under a built-in name, speed noise, other events and sign-offs,
+any Scenario field this module does not know set away from its default
 (options added after it) — runs on the Python engine.
 """
 
@@ -52,8 +53,10 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
                 f"{', '.join(sorted(SUPPORTED))}")
     if scenario.speed_noise != 0.0:
         return "speed_noise is not compiled"
-    if scenario.events:
-        return "world events are not compiled"
+    for i, ev in enumerate(scenario.events):
+        if ev.kind not in ("fail", "attrition") or getattr(ev, "announce", False):
+            what = f"{ev.kind} with announce" if ev.kind in ("fail", "attrition") else ev.kind
+            return f"world event events[{i}] ({what}) is not compiled (only fails without announce are)"
     fields = type(scenario).model_fields
     for f, info in fields.items():
         if f not in HANDLED_FIELDS and getattr(scenario, f) != info.get_default(call_default_factory=True):

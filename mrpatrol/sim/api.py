@@ -37,6 +37,13 @@ class SimulationResult:
     @cached_property
     def idleness(self) -> np.ndarray:
         """Instantaneous idleness at every second: float32, shape (duration+1, n_vertices)."""
+        if self.scenario is not None and self.scenario.engine != "python":
+            from mrpatrol.sim.compiled import available
+
+            if available():  # #16: the same matrix, in one compiled pass
+                from mrpatrol.sim.compiled.idleness import idleness_matrix
+
+                return idleness_matrix(self.trace)
         return metrics.idleness_matrix(self.trace)
 
     @property
@@ -65,7 +72,24 @@ class SimulationResult:
     @cached_property
     def _summary(self) -> dict[str, Any]:
         """metrics.summary, on the idleness matrix if already built, else streamed."""
-        return metrics.summary(self.trace, self.__dict__.get("idleness"))
+        mat = self.__dict__.get("idleness")
+        if mat is None:
+            mat = self._compiled_matrix()
+        return metrics.summary(self.trace, mat)
+
+    def _compiled_matrix(self) -> np.ndarray | None:
+        """#16: the matrix :func:`metrics.summary` would build itself (it reads it up to
+        ``MATRIX_SUMMARY_BYTES``), from the compiled pass; None to leave it to summary."""
+        if self.scenario is None or self.scenario.engine == "python":
+            return None
+        from mrpatrol.sim.compiled import available
+
+        size = self.trace.n_samples * self.trace.n_vertices * 4
+        if not available() or size > min(metrics.idleness.MATRIX_SUMMARY_BYTES, budget.memory_limit()):
+            return None
+        from mrpatrol.sim.compiled.idleness import idleness_matrix
+
+        return idleness_matrix(self.trace)
 
     @cached_property
     def interval_mean_idleness(self) -> float:
@@ -124,10 +148,17 @@ def run_scenario(scenario: Scenario, graph: PatrolGraph | None = None,
     concrete = (prepare_events(scenario.events, g, scenario.n_agents, scenario.duration, scenario.seed)
                 if scenario.events else ())
     t0 = time.perf_counter()
-    engine = Engine(g, cls, dict(scenario.params), scenario.n_agents, starts,
-                    progress=progress, events=concrete, priorities=prio.weights,
-                    **scenario.engine_kwargs())
-    trace = engine.run()
+    if _use_compiled(scenario, g, cls, None if prio.uniform else prio.weights):
+        from mrpatrol.sim.compiled import run_compiled
+
+        trace = run_compiled(scenario, g, starts, cls, concrete)
+        if progress is not None:
+            progress(scenario.duration)
+    else:  # the reference engine (also for every run with vertex priorities, #13)
+        engine = Engine(g, cls, dict(scenario.params), scenario.n_agents, starts,
+                        progress=progress, events=concrete, priorities=prio.weights,
+                        **scenario.engine_kwargs())
+        trace = engine.run()
     trace.scenario = scenario.model_dump(mode="json")
     trace.scenario["params"] = {k: (v if isinstance(v, str | int | float | bool | None) else repr(v))
                                 for k, v in scenario.params.items()}
@@ -153,6 +184,20 @@ def run_priorities(graph: PatrolGraph, scenario: Scenario) -> Priorities:
                        map_path=map_path)
 
 
+def _use_compiled(scenario: Scenario, graph: PatrolGraph, cls: type, weights: Any = None) -> bool:
+    """#16: whether ``scenario.engine`` picks the compiled fast path (``"compiled"`` when
+    it does not cover the scenario: one ConfigError line naming why)."""
+    if scenario.engine == "python":
+        return False
+    from mrpatrol.sim.compiled import unsupported_reason
+
+    why = ("vertex priorities (#13) are not compiled" if weights is not None
+           else unsupported_reason(scenario, graph, cls))
+    if why is not None and scenario.engine == "compiled":
+        raise ConfigError(f"engine 'compiled' cannot run this scenario: {why}; use --engine auto or python")
+    return why is None
+
+
 #: the order of simulate()'s positional arguments after ``graph`` (kept for old callers)
 POSITIONAL = ("strategy", "n_agents", "duration", "seed", "speed", "starts", "loss", "comm_range",
               "delay")
@@ -173,7 +218,9 @@ def simulate(graph: PatrolGraph | str | Path | Scenario, *args: Any,
         ``speed_noise``, ``loss_mode``, ``poses_file``, ``priorities`` (``{vertex: weight}``
         or a file), ``deadlines``, ``use_priorities``, ``events`` (a list of event dicts
         or models, docs/open-world.md; validated against the map up front, errors name
-        ``events[i]``), ``graph_knowledge``, ...; the first nine may also be
+        ``events[i]``), ``graph_knowledge``, ``engine`` (``"auto"``: the compiled fast
+        path when it covers the scenario, bit-identical; ``"python"``; ``"compiled"``:
+        an error naming why when it does not, docs/design.md), ...; the first nine may also be
         given by position in that order), with the Scenario's defaults; every other
         keyword is a strategy parameter (e.g. ``weights="published_weights.json"``).
     progress

@@ -103,6 +103,8 @@ def _plain(value: Any) -> Any:
 
 
 Finite = Field(allow_inf_nan=False)
+#: #16: which simulator runs a scenario (mrpatrol.sim.compiled)
+EngineChoice = Literal["auto", "python", "compiled"]
 
 
 def _events(value: Any) -> Any:
@@ -312,6 +314,13 @@ class Scenario(BaseModel):
         if self.semantics == "mrpatrol":
             del d["semantics"]
     # --- end of simulator semantics (#15)
+    # --- engine choice (#16)
+    engine: Annotated[EngineChoice, Knob("--engine", sweep="scalar", setting=False, report=False,
+                                         engine=False)] = Field(
+        "auto", description="Simulator: auto (the compiled fast path when it covers the scenario, "
+                            "else Python), python, or compiled (an error when it does not cover it). "
+                            "Results are bit-identical.")
+    # --- end engine choice (#16)
 
     # ---------------------------------------------------------------- validation
     def __init__(self, **data: Any) -> None:
@@ -383,6 +392,7 @@ class Scenario(BaseModel):
             if d[name] == default:
                 del d[name]
         self._canonical_semantics(d)
+        del d["engine"]  # #16: which engine ran never changes a result (nor the id)
         return d
 
     def scenario_id(self) -> str:

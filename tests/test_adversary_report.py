@@ -93,3 +93,13 @@ def test_figures_and_sections_from_a_sweep_dir(tmp_path) -> None:
     assert {p.name for p in paths} >= {"rnd.png", "rnd_by_map.svg"}
     with pytest.raises(MrpatrolError, match="mrpatrol attack"):
         load_attack_table(tmp_path / "nothing")
+
+
+def test_ps_table_shows_priority_weighted_loss_when_present() -> None:
+    t = _table()
+    assert "expected loss" not in ps_table(t).columns, "weighted columns shown without priorities"
+    t["weighted_q"] = np.where(t["strategy"] == "bad", 0.8, 0.2)
+    t["expected_loss"] = np.where(t["strategy"] == "bad", 4.0, 1.0)
+    ps = ps_table(t)
+    assert ps.loc["bad", "expected loss"] == pytest.approx(4.0), "expected loss not averaged per strategy"
+    assert ps.loc["good", "weighted q"] == pytest.approx(0.2), "weighted q not averaged per strategy"

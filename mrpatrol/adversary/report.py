@@ -65,6 +65,10 @@ def select(table: pd.DataFrame, adversary: str = "ia", window: float | None = No
     return sub
 
 
+#: priority-weighted attack columns (mrpatrol.adversary.weighted) → their p(s)-table labels
+WEIGHTED_COLUMNS = {"weighted_q": "weighted q", "expected_loss": "expected loss"}
+
+
 def ps_table(table: pd.DataFrame, adversary: str = "ia", window: float | None = None,
              scenario_cols: tuple[str, ...] = SCENARIO) -> pd.DataFrame:
     """Per strategy: mean p(s) at every D (over scenarios), its mean over D and the mean
@@ -79,6 +83,10 @@ def ps_table(table: pd.DataFrame, adversary: str = "ia", window: float | None = 
     mean["gap"] = overall["gap"]
     mean["gap se"] = overall["gap_se"]
     mean["scenarios"] = overall["n_scenarios"].astype(int)
+    for col, label in WEIGHTED_COLUMNS.items():  # runs with vertex priorities (#13)
+        if col in sub.columns and sub[col].notna().any():
+            mean[label] = scenario_means(sub.dropna(subset=[col]), scenario_cols, col) \
+                .groupby("strategy")[col].mean()
     return mean.sort_values("mean p(s)", ascending=False)
 
 
@@ -274,7 +282,11 @@ def report_sections(ctx) -> list:  # ctx: mrpatrol.experiments.report.ReportCont
             name=f"adversary_{adv}_ps", data=ps, highlight=highlight,
             caption=f"Patrol success probability p(s) against the {label} (W = {w:g} s), mean "
                     "over scenarios (map × team size) at each attack duration D; gap = mean "
-                    "difference from the best strategy (± s.e. over scenarios). Best in bold.",
+                    "difference from the best strategy (± s.e. over scenarios). Best in bold."
+                    + (" With vertex priorities: weighted q = attack success weighted by the "
+                       "target's priority, expected loss = the largest priority × success "
+                       "(docs/priorities.md); mean over scenarios and D."
+                       if any(c in ps.columns for c in WEIGHTED_COLUMNS.values()) else ""),
             fmt={**{c: "{:.3f}" for c in ps.columns}, "scenarios": "{:d}"})]
         text = ""
         try:

@@ -106,12 +106,16 @@ class PatrolEnv(gym.Env):
                  speed: float = 1.0, idleness_scale: float | None = None,
                  distance_norm: str = "start", reward: str = "absolute",
                  graph_seed: int | None = 0, events: Any = (),
-                 graph_knowledge: str = "global") -> None:
+                 graph_knowledge: str = "global", **scenario: Any) -> None:
+        """``scenario``: any other Engine setting of a Scenario (``motion``, ``dt``,
+        ``visits``, ``interference``, ...; docs/realism.md), validated by
+        :class:`~mrpatrol.learn.session.PatrolSession`."""
         self.graph = resolve_env_graph(graph, graph_seed)
         n = self.graph.n_vertices
         self.session = PatrolSession(self.graph, 1, duration=duration, speed=speed,
                                      idleness_scale=idleness_scale, distance_norm=distance_norm,
-                                     reward=reward, events=events, graph_knowledge=graph_knowledge)
+                                     reward=reward, events=events, graph_knowledge=graph_knowledge,
+                                     **scenario)
         if self.session.n_possible > 1:
             raise ConfigError("PatrolEnv controls one robot, so its events cannot add robots "
                               "(join): use mrpatrol.learn.PatrolParallelEnv for an open team")

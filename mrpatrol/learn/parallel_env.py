@@ -47,12 +47,15 @@ class PatrolParallelEnv(ParallelEnv):
                  idleness_scale: float | None = None, distance_norm: str = "start",
                  reward: str = "absolute", loss: float = 0.0, comm_range: float | None = None,
                  delay: float = 0.0, graph_seed: int | None = 0, events: Any = (),
-                 graph_knowledge: str = "global") -> None:
+                 graph_knowledge: str = "global", **scenario: Any) -> None:
+        """``scenario``: any other Engine setting of a Scenario — ``motion``, ``dt``,
+        ``visits``, ``interference``, ``comm``, ``comm_params``, ``loss_mode``, ...
+        (docs/realism.md) — validated by :class:`~mrpatrol.learn.session.PatrolSession`."""
         self.graph = resolve_env_graph(graph, graph_seed)
         self.session = PatrolSession(self.graph, n_agents, duration=duration, speed=speed,
                                      idleness_scale=idleness_scale, distance_norm=distance_norm,
                                      reward=reward, loss=loss, comm_range=comm_range, delay=delay,
-                                     events=events, graph_knowledge=graph_knowledge)
+                                     events=events, graph_knowledge=graph_knowledge, **scenario)
         n_possible = self.session.n_possible
         self.possible_agents = [f"robot_{i}" for i in range(n_possible)]
         self.agents: list[str] = []

@@ -15,6 +15,7 @@ it joins and is drawn grey from its fail time on, where it stopped.
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 from collections.abc import Callable, Iterator
@@ -46,6 +47,7 @@ from mrpatrol.viz.world import (
     FASTER_RGB,
     N_SLOW_LEVELS,
     World,
+    interfering_robots,
     slow_colour,
     slow_level,
 )
@@ -322,8 +324,11 @@ class FrameRenderer:
 
     def frame(self, t: float, positions: np.ndarray, idleness: np.ndarray,
               robots: np.ndarray | None = None, closed: np.ndarray | None = None,
-              factor: np.ndarray | None = None) -> Any:
+              factor: np.ndarray | None = None, interfering: np.ndarray | None = None) -> Any:
         """One palette image: background + changing edges + vertex discs + robots + clock.
+
+        ``interfering`` (a bool per robot) rings the robots that gave way to another since
+        the previous frame (:func:`~mrpatrol.viz.world.interfering_robots`).
 
         ``robots`` / ``closed`` / ``factor`` (the open-world state at ``t``, see
         :class:`ReplayPlan`) are computed from the trace when not given.
@@ -352,6 +357,9 @@ class FrameRenderer:
                 continue
             x, y = pixels[a]
             fill = ink.failed if robots[a] == FAILED else ink.robot
+            if interfering is not None and interfering[a]:  # gave way: a thick ring around it
+                ring = rr + 3
+                draw.ellipse((x - ring, y - ring, x + ring, y + ring), outline=ink.black, width=2)
             draw.ellipse((x - rr, y - rr, x + rr, y + rr), fill=fill, outline=ink.black, width=1)
             draw.text((x, y + 0.5), str(a), fill=ink.white, font=self.id_fonts[a >= 10], anchor="mm")
         _, top, right, _ = self.axes_box
@@ -360,11 +368,16 @@ class FrameRenderer:
         return im
 
     def frames(self, plan: ReplayPlan, progress: Progress | None = None) -> Iterator[Any]:
+        trace = self.run.trace
+        rings = bool((getattr(trace, "realism", None) or {}).get("interference_log"))
         for f in range(plan.n_frames):
-            yield self.frame(float(plan.times[f]), plan.positions[f], plan.idleness[f],
+            t = float(plan.times[f])
+            since = float(plan.times[f - 1]) if f else -math.inf
+            yield self.frame(t, plan.positions[f], plan.idleness[f],
                              None if plan.robots is None else plan.robots[f],
                              None if plan.closed is None else plan.closed[f],
-                             None if plan.factor is None else plan.factor[f])
+                             None if plan.factor is None else plan.factor[f],
+                             interfering_robots(trace, since, t) if rings else None)
             if progress is not None:
                 progress(f + 1)
 

@@ -55,6 +55,25 @@ def slow_level(factor: float, max_factor: float) -> int:
     return round(u * (N_SLOW_LEVELS - 1))
 
 
+def interfering_robots(trace: Trace, t0: float, t1: float) -> np.ndarray:
+    """Which robots gave way to another (an interference stop, docs/realism.md) in the
+    interval ``(t0, t1]``: a bool per robot of the trace, all False for runs without
+    ``interference``. The replay rings them, since a 0.5 s stop is shorter than a frame.
+
+    Examples
+    --------
+    >>> import mrpatrol
+    >>> tr = mrpatrol.simulate("grid:3x3:5", "cr", n_agents=2, duration=60).trace
+    >>> interfering_robots(tr, 0.0, 60.0).tolist()
+    [False, False]
+    """
+    out = np.zeros(trace.n_agents, bool)
+    for row in (getattr(trace, "realism", None) or {}).get("interference_log", ()):
+        if t0 < float(row[0]) <= t1 and 0 <= int(row[1]) < len(out):
+            out[int(row[1])] = True
+    return out
+
+
 def _label(kind: str, ev: dict[str, Any], join_id: int | None) -> str:
     if kind == "fail":
         return f"robot {ev['robot']} fails"

@@ -22,7 +22,7 @@ from typing import Any
 from mrpatrol.errors import MrpatrolError
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.graph.spec import resolve_map
-from mrpatrol.metrics import idleness_matrix, summary
+from mrpatrol.metrics import summary
 from mrpatrol.metrics.resilience import mean_idleness_series, run_resilience
 from mrpatrol.sim.api import run_scenario
 from mrpatrol.sim.scenario import Scenario
@@ -115,8 +115,10 @@ def _simulate(task: RunTask, fresh_m: Any = None,
         scenario = Scenario.model_validate_json(task.fields["scenario"])
         result = run_scenario(scenario, graph=_graph(scenario.map))
         trace = result.trace
-        mat = idleness_matrix(trace) if (scenario.events or _open_world(task.fields)) else None
-        stats = summary(trace, mat)  # the matrix when small, streamed when long
+        # the 1 s matrix from the compiled pass when numba is there (#16; the same numbers)
+        mat = result.idleness if (scenario.events or _open_world(task.fields)) else None
+        # static runs: the matrix when small (compiled), streamed when long
+        stats = summary(trace, mat) if mat is not None else result.summary()
         extra: dict[str, Any] = {}
         if mat is not None:
             m = mean_idleness_series(mat)

@@ -40,7 +40,8 @@ def one(args: argparse.Namespace) -> None:
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()
     res = mrpatrol.simulate(graph, strategy=args.strategy, n_agents=args.agents,
-                            duration=args.duration, seed=0, starts=starts, weights=args.weights)
+                            duration=args.duration, seed=0, starts=starts, weights=args.weights,
+                            engine=args.engine)
     idle = res.idleness  # the full (T+1, N) float32 matrix
     mean = res.mean_idleness
     wall = time.perf_counter() - t0
@@ -50,8 +51,11 @@ def one(args: argparse.Namespace) -> None:
                       "visits": res.trace.n_visits, "matrix_shape": list(idle.shape)}))
 
 
+ENGINE = ["--engine", "auto"]  # main() sets it from --engine
+
+
 def measure(extra: list[str]) -> dict:
-    out = subprocess.run([sys.executable, str(HERE), "--one", *extra], capture_output=True,
+    out = subprocess.run([sys.executable, str(HERE), "--one", *ENGINE, *extra], capture_output=True,
                          text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -70,10 +74,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=21600)
     ap.add_argument("--starts", default=None)
     ap.add_argument("--weights", default=None)
+    ap.add_argument("--engine", default="auto", choices=["auto", "python", "compiled"],
+                    help="simulator (auto: the compiled fast path where it applies)")
     args = ap.parse_args()
     if args.one:
         one(args)
         return
+    ENGINE[1] = args.engine
     shared = Path(args.shared)
     weights = shared / "reference" / "published_weights.json"
     diag = shared / "maps" / "DIAG_floor1.graph"
@@ -81,7 +88,7 @@ def main() -> None:
         sys.exit(f"needs {diag} and {weights}: pass --shared DIR")
 
     print(f"mrpatrol simulator benchmark · {os.cpu_count()} cores · Python "
-          f"{sys.version.split()[0]}")
+          f"{sys.version.split()[0]} · engine {args.engine}")
     print("\n6 h, DIAG_floor1, 12 robots (DIAG_floor1_12_0), incl. the 1 s idleness matrix")
     print(f"{'strategy':<9}{'wall s (median)':>16}{'min':>8}{'max':>8}{'× real time':>13}"
           f"{'peak MB':>9}{'mean idl.':>10}{'goal':>8}")

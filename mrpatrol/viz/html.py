@@ -97,6 +97,23 @@ def window_visits(run: RunInfo, t_from: float, t_to: float) -> dict[str, Any]:
             "time": _ticks(time[keep], t_to), "count": int(keep.sum())}
 
 
+#: how long (simulated seconds) the page rings a robot after it gave way to another
+INTERFERENCE_RING_S = 2.0
+
+
+def interference_data(run: RunInfo, t_from: float, t_to: float) -> dict[str, Any] | None:
+    """The interference stops in the window (issue 12): ``times`` and ``robots`` (who gave
+    way), in time order, and how long the page rings a robot after each; None for runs
+    without interference."""
+    log = (getattr(run.trace, "realism", None) or {}).get("interference_log")
+    if not log:
+        return None
+    rows = sorted((float(r[0]), int(r[1])) for r in log
+                  if t_from - INTERFERENCE_RING_S <= float(r[0]) <= t_to)
+    return {"times": [t for t, _ in rows], "robots": [a for _, a in rows],
+            "ring_s": INTERFERENCE_RING_S}
+
+
 def _time_or_none(t: float) -> float | None:
     """A finite time, or None (JSON null) for "never"."""
     return float(t) if np.isfinite(t) else None
@@ -168,6 +185,7 @@ def page_data(run: RunInfo, floorplan: FloorPlan | None, t_from: float, t_to: fl
                    "max": _typed(window.max(axis=1), "float32")},
         "cmap": _typed(lut, "uint8"), "floorplan": fp,
         "world": world_data(run) if tr.events else None,
+        "interference": interference_data(run, t_from, t_to),
     }
 
 

@@ -14,6 +14,7 @@ from mrpatrol.viz.floorplan import find_floorplan
 from mrpatrol.viz.replay import FrameRenderer, ReplayPlan
 from mrpatrol.viz.run_info import load_run
 from mrpatrol.viz.world import interfering_robots
+from tests.viz.browser import chromium_page, open_replay, why_no_browser
 
 
 @pytest.fixture(scope="module")
@@ -56,3 +57,50 @@ def test_frames_ring_the_robot_that_gave_way(crowded_run: Path) -> None:
         ox, oy = rnd.to_pixels(plan.positions[10, a:a + 1])[0]
         outside[max(0, int(oy) - r):int(oy) + r, max(0, int(ox) - r):int(ox) + r] = False
     assert np.array_equal(plain[outside], ringed[outside]), "the ring changed pixels elsewhere"
+
+
+def test_page_embeds_the_interference_stops(crowded_run: Path) -> None:
+    from mrpatrol.viz.html import page_data
+
+    run = load_run(crowded_run)
+    data = page_data(run, None, 0.0, 600.0, 60.0)["interference"]
+    log = run.trace.realism["interference_log"]
+    assert data is not None and len(data["times"]) == len(log), "the page lost interference stops"
+    assert data["times"] == sorted(data["times"]), "stops are not in time order"
+    assert sorted(zip(data["times"], data["robots"], strict=True)) == \
+        sorted((float(r[0]), int(r[1])) for r in log), "times or robots differ from the trace's log"
+
+
+def test_static_page_has_no_interference(tmp_path_factory: pytest.TempPathFactory) -> None:
+    from mrpatrol.viz.html import page_data
+
+    out = tmp_path_factory.mktemp("runs") / "plain"
+    res = CliRunner().invoke(app, ["run", "--map", "grid:3x3:2", "-s", "cr", "-k", "2", "-d", "60",
+                                   "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    assert page_data(load_run(out), None, 0.0, 60.0, 60.0)["interference"] is None
+
+
+reason = why_no_browser()
+
+
+@pytest.mark.skipif(reason is not None, reason=f"headless browser test: {reason}")
+def test_page_in_chromium_rings_the_robot_that_gave_way(crowded_run: Path, tmp_path: Path) -> None:
+    from mrpatrol.viz.html import INTERFERENCE_RING_S, write_html
+
+    run = load_run(crowded_run)
+    t, robot = (float(x) for x in run.trace.realism["interference_log"][0][:2])
+    robot = int(robot)
+    page_file = write_html(run, tmp_path / "i.html", find_floorplan(run.trace.graph), 0.0, 600.0)
+    with chromium_page() as page:
+        open_replay(page, page_file)
+        page.evaluate(f"window.mrpatrol.seek({t + 0.25 * INTERFERENCE_RING_S})")
+        assert page.evaluate("window.mrpatrol.interfering()")[robot], \
+            f"robot {robot} gave way at {t} but the page shows no ring"
+        before = max(0.0, t - 1.0)
+        earlier = [float(r[0]) for r in run.trace.realism["interference_log"]
+                   if int(r[1]) == robot and float(r[0]) <= before]
+        if not earlier or before - max(earlier) >= INTERFERENCE_RING_S:
+            page.evaluate(f"window.mrpatrol.seek({before})")
+            assert not page.evaluate("window.mrpatrol.interfering()")[robot], \
+                f"robot {robot} is ringed at {before}, before it gave way"

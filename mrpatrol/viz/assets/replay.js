@@ -43,6 +43,18 @@
     return f !== null && t >= f ? "failed" : "alive";
   }
 
+  // interference (D.interference, null without): each robot's give-way times, ringed for ring_s
+  const IFR = D.interference;
+  const gaveWay = Array.from({ length: D.n_agents }, () => []);
+  if (IFR) IFR.times.forEach((ti, i) => { if (IFR.robots[i] < gaveWay.length) gaveWay[IFR.robots[i]].push(ti); });
+  function interfering(a, t) {         // gave way to another robot within the last ring_s seconds
+    const ts = gaveWay[a];
+    if (!ts || !ts.length) return false;
+    let lo = 0, hi = ts.length;
+    while (lo < hi) { const m = (lo + hi) >> 1; if (ts[m] <= t) lo = m + 1; else hi = m; }
+    return lo > 0 && t - ts[lo - 1] < IFR.ring_s;
+  }
+
   function edgeState(j, t) {           // {state: "open" | "closed" | "slow", factor, colour}
     let out = { state: "open", factor: 1, colour: D.edge_colour };
     for (const [s, e, state, factor, col] of spans[j]) {
@@ -249,6 +261,10 @@
     for (const a of order) {                  // failed robots first: live ones stay on top
       c.font = idFont(a);
       const p = robotPosition(a, t), px = view.x(p[0]), py = view.y(p[1]);
+      if (interfering(a, t)) {               // gave way: a thick ring around it
+        c.lineWidth = 2; c.strokeStyle = "#000";
+        c.beginPath(); c.arc(px, py, view.rr + 3, 0, 2 * Math.PI); c.stroke(); c.lineWidth = 1;
+      }
       c.beginPath(); c.arc(px, py, view.rr, 0, 2 * Math.PI);
       c.fillStyle = robotState(a, t) === "failed" ? W.failed_colour : D.robot_colour;
       c.fill(); c.strokeStyle = "#000"; c.stroke();
@@ -390,6 +406,7 @@
     idleness: (v) => idleness(v, state.t),
     robotPositions: () => Array.from({ length: K }, (_, a) => robotPosition(a, state.t)),
     robotStates: () => Array.from({ length: K }, (_, a) => robotState(a, state.t)),
+    interfering: () => Array.from({ length: K }, (_, a) => interfering(a, state.t)),
     // the edges that ever change, in their state now: {u, v, state, factor, colour}
     edgeStates: () => changed.flatMap((ch, j) => ch ? [{ u: edges[2 * j], v: edges[2 * j + 1],
                                                           ...edgeState(j, state.t) }] : []),

@@ -67,7 +67,17 @@ def _ball(src, limit, indptr, indices, lengths, dist, done, touched, hd, hv):
 
 
 @njit(cache=True, nogil=True)
-def _limit(c, hops, indptr, lengths):
+def _scratch(n, n_arcs):
+    """The work arrays of :func:`_ball` for an ``n``-vertex graph with ``n_arcs`` arcs:
+    distances (all inf), done flags, touched vertices, and the heap's keys and values."""
+    cap = n_arcs + 1
+    return (np.full(n, np.inf), np.zeros(n, dtype=np.bool_), np.empty(n, dtype=np.int64),
+            np.empty(cap), np.empty(cap, dtype=np.int64))
+
+
+@njit(cache=True, nogil=True)
+def _limit(c, indptr, lengths):
+    """The longest edge at ``c``."""
     first = 0.0
     for k in range(indptr[c], indptr[c + 1]):
         if lengths[k] > first:
@@ -76,18 +86,13 @@ def _limit(c, hops, indptr, lengths):
 
 
 @njit(cache=True, nogil=True)
-def ball_distances(indptr, indices, lengths, hops):
+def ball_distances(indptr, indices, lengths):
     """Per arc c→w, the shortest distance from c to w (``LocalViews.neighbour_distances``)."""
     n = len(indptr) - 1
     out = np.empty(len(indices))
-    dist = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
-    touched = np.empty(n, dtype=np.int64)
-    cap = len(indices) + 1
-    hd = np.empty(cap)
-    hv = np.empty(cap, dtype=np.int64)
+    dist, done, touched, hd, hv = _scratch(n, len(indices))
     for c in range(n):
-        limit = _limit(c, hops, indptr, lengths) * (1 + 1e-12)
+        limit = _limit(c, indptr, lengths) * (1 + 1e-12)
         nt = _ball(c, limit, indptr, indices, lengths, dist, done, touched, hd, hv)
         for k in range(indptr[c], indptr[c + 1]):
             out[k] = dist[indices[k]]
@@ -103,17 +108,12 @@ def two_hop_distances(indptr, indices, lengths, two_off):
     (``LocalViews.two_hop``'s ball: longest edge at c plus the longest at any neighbour)."""
     n = len(indptr) - 1
     out = np.empty(two_off[-1])
-    dist = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
-    touched = np.empty(n, dtype=np.int64)
-    cap = len(indices) + 1
-    hd = np.empty(cap)
-    hv = np.empty(cap, dtype=np.int64)
+    dist, done, touched, hd, hv = _scratch(n, len(indices))
     for c in range(n):
-        first = _limit(c, 1, indptr, lengths)
+        first = _limit(c, indptr, lengths)
         second = 0.0
         for k in range(indptr[c], indptr[c + 1]):
-            m = _limit(indices[k], 1, indptr, lengths)
+            m = _limit(indices[k], indptr, lengths)
             if m > second:
                 second = m
         nt = _ball(c, (first + second) * (1 + 1e-12), indptr, indices, lengths, dist, done,
@@ -134,12 +134,7 @@ def eccentricities(indptr, indices, lengths, sources):
     """Largest shortest-path distance from each source (full Dijkstra searches)."""
     n = len(indptr) - 1
     out = np.empty(len(sources))
-    dist = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
-    touched = np.empty(n, dtype=np.int64)
-    cap = len(indices) + 1
-    hd = np.empty(cap)
-    hv = np.empty(cap, dtype=np.int64)
+    dist, done, touched, hd, hv = _scratch(n, len(indices))
     for i in range(len(sources)):
         nt = _ball(sources[i], np.inf, indptr, indices, lengths, dist, done, touched, hd, hv)
         m = 0.0

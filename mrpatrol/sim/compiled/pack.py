@@ -69,7 +69,7 @@ def graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, n
     if dense:
         nbdist = np.ascontiguousarray(dmat[rows, indices])
     else:
-        nbdist = ball_distances(indptr, indices, lengths, hops=1)
+        nbdist = ball_distances(indptr, indices, lengths)
     direct = lengths <= nbdist * (1 + 1e-12)
     hop_keys, hop_vals = _hop_table(graph, indptr, indices, direct)
     out = {"indptr": indptr, "indices": indices, "lengths": lengths,

@@ -233,14 +233,20 @@ def _walk(graph: PatrolGraph, seq: list[int]) -> tuple[dict[int, list[float]], l
     return reach, stops, t
 
 
+def _vertex_gaps(reach: dict[int, list[float]], lap: float, k: int):
+    """Per reached vertex ``v``: ``(v, starts, ends)`` of its gaps between visits when ``k``
+    robots walk the lap evenly spaced (``lap / k`` apart), in time order around the lap."""
+    shifts = np.arange(k) * (lap / k)
+    for v, ts in reach.items():
+        pts = np.unique(np.mod(np.add.outer(np.asarray(ts), shifts).ravel(), lap))
+        yield v, pts, np.concatenate([pts[1:], [pts[0] + lap]])
+
+
 def _worst_gap(reach: dict[int, list[float]], lap: float, w: np.ndarray, k: int
                ) -> tuple[float, int, float, float]:
     """(max_v w_v·gap_v, that vertex, the start and end of its largest gap) for k robots."""
-    shifts = np.arange(k) * (lap / k)
     worst, arg, lo, hi = 0.0, -1, 0.0, 0.0
-    for v, ts in reach.items():
-        pts = np.unique(np.mod(np.add.outer(np.asarray(ts), shifts).ravel(), lap))
-        ends = np.concatenate([pts[1:], [pts[0] + lap]])
+    for v, pts, ends in _vertex_gaps(reach, lap, k):
         gaps = ends - pts
         j = int(np.argmax(gaps))
         val = float(w[v] * gaps[j])
@@ -249,23 +255,29 @@ def _worst_gap(reach: dict[int, list[float]], lap: float, w: np.ndarray, k: int
     return worst, arg, lo, hi
 
 
+def _cyclic_walk(graph: PatrolGraph, order: Sequence[int]) -> tuple[dict[int, list[float]], float] | None:
+    """The visit times of each vertex along the cyclic walk ``order`` and its length, or None
+    for a walk of fewer than two vertices or of length 0 (nothing to space robots on)."""
+    seq = [int(v) for v in order]
+    if len(seq) < 2:
+        return None
+    reach, _, lap = _walk(graph, seq)
+    return (reach, lap) if lap > 0 else None
+
+
 def team_weighted_means(graph: PatrolGraph, order: Sequence[int],
                         weights: Sequence[float] | np.ndarray, k: int = 1) -> float:
     """The steady-state weighted mean idleness (metres at unit speed) of ``k`` robots evenly
     spaced on the cyclic walk ``order``: ``Σ_v w_v · Σ gap² / (2L) / Σ_v w_v`` over the
     vertices it reaches (a vertex's time-average idleness is ``Σ gap² / 2L``)."""
-    seq = [int(v) for v in order]
-    if len(seq) < 2:
+    walk = _cyclic_walk(graph, order)
+    if walk is None:
         return 0.0
-    reach, _, lap = _walk(graph, seq)
-    if lap <= 0:
-        return 0.0
+    reach, lap = walk
     w = np.asarray(weights, np.float64)
-    shifts = np.arange(k) * (lap / k)
     num = den = 0.0
-    for v, ts in reach.items():
-        pts = np.unique(np.mod(np.add.outer(np.asarray(ts), shifts).ravel(), lap))
-        gaps = np.diff(np.concatenate([pts, [pts[0] + lap]]))
+    for v, pts, ends in _vertex_gaps(reach, lap, k):
+        gaps = ends - pts
         num += w[v] * float(np.dot(gaps, gaps)) / (2.0 * lap)
         den += w[v]
     return num / den if den else 0.0
@@ -286,13 +298,10 @@ def team_weighted_gap(graph: PatrolGraph, order: Sequence[int], weights: Sequenc
     """
     if not (isinstance(k, int) and k >= 1):
         raise ConfigError(f"weighted tour: k must be an integer ≥ 1, got {k!r}")
-    seq = [int(v) for v in order]
-    if len(seq) < 2:
+    walk = _cyclic_walk(graph, order)
+    if walk is None:
         return 0.0
-    reach, _, lap = _walk(graph, seq)
-    if lap <= 0:
-        return 0.0
-    return _worst_gap(reach, lap, np.asarray(weights, np.float64), k)[0]
+    return _worst_gap(*walk, np.asarray(weights, np.float64), k)[0]
 
 
 def split_gaps(graph: PatrolGraph, base: Sequence[int], weights: Sequence[float] | np.ndarray,

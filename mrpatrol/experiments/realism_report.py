@@ -65,7 +65,7 @@ def interference_section(ctx: ReportContext) -> list[Section]:
              .unstack("strategy").reindex(columns=[s for s in ctx.strategies if s in set(sub["strategy"])]))
         t.columns = [ctx.strategy_title(s) for s in t.columns]
         t.index.name = "robots"
-        tables.append(ReportTable(f"interferences_{_safe(ctx.map_title(m))}",
+        tables.append(ReportTable(f"interferences_{ctx.map_stem(m)}",
                                   f"{ctx.map_title(m)}: average interferences per run", t, "{:.1f}"))
     per_min = df.groupby("strategy")["interferences_per_min"].mean().reindex(
         [s for s in ctx.strategies if s in set(df["strategy"])])
@@ -144,6 +144,3 @@ def idleness_vs_parameter(curve: pd.DataFrame, order: Sequence[str], titles: dic
         ax.legend(frameon=False)
         return save(fig, stem)
 
-
-def _safe(text: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in text)

@@ -100,6 +100,10 @@ class ReportContext:
         names = self.ok.loc[self.ok["map"] == m, "map_name"].unique()
         return str(names[0]) if len(names) == 1 else m
 
+    def map_stem(self, m: str) -> str:
+        """:meth:`map_title` made safe for a file or table name (other characters → ``_``)."""
+        return "".join(c if c.isalnum() or c in "-_" else "_" for c in self.map_title(m))
+
     def strategy_title(self, label: str) -> str:
         names = self.ok.loc[self.ok["strategy"] == label, "strategy_name"].unique()
         return label.upper() if len(names) == 1 and names[0] == label else label

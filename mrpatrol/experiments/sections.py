@@ -90,7 +90,7 @@ def idleness_tables(ctx: ReportContext) -> list[Section]:
                      .unstack("strategy").reindex(columns=ctx.strategies))
             table.columns = [ctx.strategy_title(s) for s in table.columns]
             table.index.names = ["robots" if d == "n_agents" else d for d in dims]
-            name = f"idleness_{_safe(ctx.map_title(m))}_{metric.removesuffix('_idleness')}"
+            name = f"idleness_{ctx.map_stem(m)}_{metric.removesuffix('_idleness')}"
             tables.append(ReportTable(name, f"{ctx.map_title(m)}: average {title} (s){suffix}",
                                       table, "{:.1f}", _best_mask(table),
                                       note="bold: lowest (best) in the row"))
@@ -236,9 +236,6 @@ def over_time(ctx: ReportContext) -> list[Section]:
     return [Section("Idleness over time", f"Run `{row['scenario_id']}` ({how}).",
                     figures=[FigureRef(png, f"Instantaneous idleness during one run: {title}.")])]
 
-
-def _safe(text: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in text)
 
 
 def _resilience(ctx: ReportContext) -> list[Section]:

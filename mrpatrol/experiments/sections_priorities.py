@@ -57,7 +57,7 @@ def priorities_section(ctx: ReportContext) -> list[Section]:
         sub = df[df["map"] == m]
         if sub.empty:
             continue
-        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in ctx.map_title(m))
+        safe = ctx.map_stem(m)
         for metric, title in {**WEIGHTED, **(COMPLIANCE if _has(sub, "compliance_mean") else {})}.items():
             table = _table(ctx, sub, metric, dims)
             best = table.max(axis=1) if metric.startswith("compliance") else table.min(axis=1)
@@ -178,7 +178,7 @@ def mixed_section(ctx: ReportContext) -> list[Section]:
         sub = ok[ok["map"] == m]
         if sub.empty:
             continue
-        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in ctx.map_title(m))
+        safe = ctx.map_stem(m)
         sub = sub.assign(team=[_team_label(v) for v in sub["speed"]])
         table = _table(ctx, sub, "mean_idleness", ["n_agents", "team"])
         tables.append(ReportTable(f"mixed_{safe}", f"{ctx.map_title(m)}: mean idleness (s) by team "

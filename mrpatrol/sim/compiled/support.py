@@ -66,7 +66,8 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
         return "speed_noise is not compiled"
     if isinstance(scenario.speed, list | tuple):
         return "per-robot speeds are not compiled"
-    why = _params_reason(name, scenario, strategy_cls)
+    params = strategy_cls.parse_params(dict(scenario.params))
+    why = _params_reason(name, params)
     if why is not None:
         return why
     for i, ev in enumerate(scenario.events):
@@ -80,13 +81,12 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
     if scenario.n_agents > MAX_AGENTS:
         return f"more than {MAX_AGENTS} robots"
     if name in ("mns", "suns"):
-        return _neural_reason(scenario, graph, strategy_cls)
+        return _neural_reason(scenario, graph, params)
     return None
 
 
-def _params_reason(name: str, scenario: Any, cls: type) -> str | None:
+def _params_reason(name: str, p: Any) -> str | None:
     known = COMPILED_PARAMS.get(name, frozenset())
-    p = cls.parse_params(dict(scenario.params))
     for f, info in type(p).model_fields.items():
         value = getattr(p, f)
         if f not in known and value != info.get_default(call_default_factory=True):
@@ -96,8 +96,7 @@ def _params_reason(name: str, scenario: Any, cls: type) -> str | None:
     return None
 
 
-def _neural_reason(scenario: Any, graph: PatrolGraph, cls: type) -> str | None:
-    p = cls.parse_params(dict(scenario.params))
+def _neural_reason(scenario: Any, graph: PatrolGraph, p: Any) -> str | None:
     long_range = scenario.n_agents == 1 or p.long_range == "no_intentions"
     dense = graph.paths.dense
     if long_range and scenario.strategy == "suns":

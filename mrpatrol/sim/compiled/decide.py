@@ -97,10 +97,26 @@ def apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, r, s,
 def deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, s, reached, nxt, arc,
                 t):
     """:func:`apply_intent` for the receivers ``rbuf[:nr]`` in order (one call per message:
-    the arrays are passed once, not once per receiver; ``apply_intent`` is inlined)."""
+    the arrays are passed once, not once per receiver). The body repeats ``apply_intent``'s
+    on purpose: calling it here, even with ``inline="always"``, made a 1,000-vertex,
+    100-robot hour 2× slower (0.7 → 1.6 s, bench/sim_speed.py); keep the two in step."""
     for i in range(nr):
-        apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf[i], s, reached, nxt,
-                     arc, t)
+        r = rbuf[i]
+        if t > last[r, reached]:
+            last[r, reached] = t
+            if reached == amin[r]:
+                amin[r] = -1
+            if lru:
+                to_back(link, r, reached)
+        old = intent[r, s]
+        if old != nxt:
+            if old >= 0:
+                cnt[r, old] -= 1
+            intent[r, s] = nxt
+            cnt[r, nxt] += 1
+        if has_ttl:
+            deliv[r, s] = t
+            sarc[r, s] = arc
 
 
 @njit(cache=True, nogil=True, inline="always")

@@ -7,13 +7,21 @@ networks are trained sequentially on ``n_graphs`` random Euclidean graphs of the
 paper's training distribution (:func:`~mrpatrol.generators.random_training_graph`).
 
 Each update collects ``n_steps`` decisions from ``n_envs`` episodes stepped together
-(:class:`~mrpatrol.learn.vector.BatchedPatrol`), forms n-step discounted returns
+(:func:`~mrpatrol.learn.fast_env.batched_patrol`: the compiled env when it runs the options,
+bit-identical to the Python :class:`~mrpatrol.learn.vector.BatchedPatrol`, so the engine
+never changes a result), forms n-step discounted returns
 bootstrapped with the critic (also at truncations), and takes one Adam step on
 ``policy loss + value_coef · value loss − entropy_coef · entropy``. The critic predicts
 ``(1 − γ) ·`` return, which keeps its targets O(1).
 
 Everything random is drawn from generators seeded by ``(seed, graph index)``, so a run
 resumed from a checkpoint (written after every graph) equals an uninterrupted one.
+
+``graphs_per_batch`` > 1 (not the paper's protocol; for throughput) trains on that many
+graphs at once: each update steps ``n_envs`` episodes on each graph of the group (the
+group's graphs, env seeds and episode lengths are those the graphs have when trained one
+by one), padded into one batch (:mod:`mrpatrol.learn.graph_batch`); a group counts as
+its graphs for ``n_graphs``, the checkpoint and the snapshots.
 """
 
 from __future__ import annotations
@@ -35,9 +43,9 @@ from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.graph.generators import random_training_graph
 from mrpatrol.graph.spec import resolve_map
 from mrpatrol.learn.checkpoint import load_checkpoint, save_checkpoint
-from mrpatrol.learn.env import edge_inputs
-from mrpatrol.learn.vector import BatchedPatrol
-from mrpatrol.models.torch_modules import EdgeIndex, TorchMNS, TorchSUN
+from mrpatrol.learn.fast_env import ENGINES, batched_patrol
+from mrpatrol.learn.graph_batch import GraphBatch, action_masks  # noqa: F401  (action_masks: re-exported)
+from mrpatrol.models.torch_modules import TorchMNS, TorchSUN
 from mrpatrol.models.weights import MNSWeights, SUNWeights
 
 _GRAPH, _ENV, _TORCH, _INIT = 0x6772, 0x656E, 0x7468, 0x696E  # seed-sequence tags
@@ -73,6 +81,9 @@ class A2CConfig(BaseModel):
     #: a map file or generator spec to train on instead of random graphs (tests, studies)
     graph: str | None = None
     log_every: int = Field(10, ge=1)
+    #: graphs trained at once, ``n_envs`` episodes each (1: one graph after the other, as in
+    #: the paper; more: bigger batches, more env steps per second — see the module notes)
+    graphs_per_batch: int = Field(1, ge=1)
 
 
 @dataclass
@@ -109,9 +120,16 @@ class A2C:
     def __init__(self, config: A2CConfig, seed: int, *, workdir: Path | None = None,
                  progress: Callable[[int, int], None] | None = None,
                  init: SUNWeights | MNSWeights | None = None,
-                 score_snapshot: Callable[[Any], float] | None = None) -> None:
+                 score_snapshot: Callable[[Any], float] | None = None,
+                 engine: str = "auto") -> None:
         """``score_snapshot(weights) -> score`` (lower is better), if given, rates the
-        actor after every graph; the best snapshot is kept (validation early stopping)."""
+        actor after every graph; the best snapshot is kept (validation early stopping).
+        ``engine``: the batched env's (:func:`~mrpatrol.learn.fast_env.batched_patrol`);
+        results do not depend on it."""
+        if engine not in ENGINES:
+            from mrpatrol.errors import ConfigError
+            raise ConfigError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        self.engine = engine
         self.config = config
         self.score_snapshot = score_snapshot
         self.snapshots: list[dict[str, Any]] = []
@@ -179,10 +197,12 @@ class A2C:
         try:
             while self.graphs_done < self.config.n_graphs:
                 t0 = time.perf_counter()
-                self._train_graph(self.graphs_done, log)
+                group = list(range(self.graphs_done, min(self.graphs_done + self.config.graphs_per_batch,
+                                                         self.config.n_graphs)))
+                self._train_graphs(group, log)
                 self.wall += time.perf_counter() - t0
-                self._snapshot(self.graphs_done)
-                self.graphs_done += 1
+                self._snapshot(group[-1])
+                self.graphs_done += len(group)
                 self._save()
         finally:
             if log is not None:
@@ -215,27 +235,29 @@ class A2C:
             writer.writeheader()
         return fh, writer
 
-    def _train_graph(self, k: int, log) -> None:
+    def _train_graphs(self, ks: list[int], log) -> None:
+        """``updates_per_graph`` updates on graphs ``ks`` (one graph: the paper's protocol)."""
         cfg = self.config
-        graph = training_graph(cfg, self.seed, k)
-        n = graph.n_vertices
-        rows, cols, e = edge_inputs(graph)
-        edges = EdgeIndex(rows, cols, e, n)
-        env = BatchedPatrol(graph, cfg.n_envs, max(1, round(cfg.episode_sweeps * n)),
-                            _derived(self.seed, k, _ENV), distance_norm=cfg.distance_norm,
-                            reward=cfg.reward)
-        gen = torch.Generator().manual_seed(_derived(self.seed, k, _TORCH))
-        masks = action_masks(graph, cfg.action_set, cfg.n_envs)
+        graphs = [training_graph(cfg, self.seed, k) for k in ks]
+        n = max(g.n_vertices for g in graphs)
+        steps = [max(1, round(cfg.episode_sweeps * g.n_vertices)) for g in graphs]
+        seeds = [_derived(self.seed, k, _ENV) for k in ks]
+        single = len(graphs) == 1
+        env = batched_patrol(graphs[0] if single else graphs, cfg.n_envs, steps[0] if single else steps,
+                             seeds[0] if single else seeds, engine=self.engine,
+                             distance_norm=cfg.distance_norm, reward=cfg.reward)
+        batch = GraphBatch(graphs, cfg.n_envs, cfg.action_set)
+        gen = torch.Generator().manual_seed(_derived(self.seed, ks[0], _TORCH))
         obs = env.reset()
         t_graph = time.perf_counter()
         steps_at_start = env.n_env_steps
         stats: dict[str, float] = {}
         for _u in range(cfg.updates_per_graph):
-            obs, stats = self._update(env, edges, obs, gen, masks)
+            obs, stats = self._update(env, batch, obs, gen)
             self.updates += 1
             if self.updates % cfg.log_every == 0 or _u == cfg.updates_per_graph - 1:
                 done = env.finished_returns
-                row = {"update": self.updates, "graph": k, "vertices": n,
+                row = {"update": self.updates, "graph": ks[0], "vertices": n,
                        "env_steps": self.env_steps + env.n_env_steps,
                        "wall_seconds": round(self.wall + time.perf_counter() - t_graph, 3),
                        "episode_return": float(np.mean(done)) if done else math.nan,
@@ -251,11 +273,13 @@ class A2C:
                     self.progress(self.updates, self.total_updates)
         self.env_steps += env.n_env_steps
 
-    def _update(self, env: BatchedPatrol, edges: EdgeIndex, obs: np.ndarray,
-                gen: torch.Generator, masks: torch.Tensor | None) -> tuple[np.ndarray, dict[str, float]]:
+    def _update(self, env: Any, batch: GraphBatch, obs: np.ndarray,
+                gen: torch.Generator) -> tuple[np.ndarray, dict[str, float]]:
         cfg = self.config
         t_len, n_env = cfg.n_steps, env.n_envs
-        n = env.graph.n_vertices
+        n = obs.shape[1]
+        masks = batch.masks
+        ids = np.arange(n_env)
         buf_obs = np.empty((t_len, n_env, n, 2), np.float32)
         buf_act = np.empty((t_len, n_env), np.int64)
         buf_rew = np.empty((t_len, n_env))
@@ -264,12 +288,14 @@ class A2C:
         buf_vert = np.empty((t_len, n_env), np.int64)
         finals: list[tuple[int, int, np.ndarray]] = []
         by_time = cfg.discount == "time"
-        tau = env.graph.mean_edge_length / env.speed
+        tau = (env.graph.mean_edge_length / env.speed if batch.single else
+               np.array([g.mean_edge_length for g in env.graphs])[env.env_graph] / env.speed)
         with torch.no_grad():
             for t in range(t_len):
                 buf_obs[t] = obs
                 buf_vert[t] = env.vertices
-                logits = self._mask(self.actor(torch.from_numpy(obs), edges), env.vertices, masks)
+                logits = self._mask(batch.forward(self.actor, torch.from_numpy(obs), ids),
+                                    env.vertices, masks)
                 probs = torch.softmax(logits, dim=-1)
                 act = torch.multinomial(probs, 1, generator=gen)[:, 0].numpy()
                 obs, rew, dt, trunc, final = env.step(act)
@@ -279,9 +305,10 @@ class A2C:
                     finals.append((t, int(i), final[i]))
             # bootstrap values (critic's max-pool, in units of (1 - γ) · return)
             boot = np.zeros((t_len, n_env))
-            boot_last = self._value(torch.from_numpy(obs), edges).numpy()
+            boot_last = batch.value(self.critic, torch.from_numpy(obs), ids).numpy()
             if finals:
-                fv = self._value(torch.from_numpy(np.stack([f[2] for f in finals])), edges).numpy()
+                fv = batch.value(self.critic, torch.from_numpy(np.stack([f[2] for f in finals])),
+                                 np.array([f[1] for f in finals])).numpy()
                 for (t, i, _), v in zip(finals, fv, strict=True):
                     boot[t, i] = v
         # n-step returns; "time": G = γ_k (r_k + G'), the reward arriving after the step
@@ -293,12 +320,13 @@ class A2C:
             nxt = buf_disc[t] * (buf_rew[t] + nxt) if by_time else buf_rew[t] + cfg.gamma * nxt
             ret[t] = nxt
         x = torch.from_numpy(buf_obs.reshape(t_len * n_env, n, 2))
-        logits = self._mask(self.actor(x, edges), buf_vert.reshape(-1), masks)
+        all_ids = np.tile(ids, t_len)
+        logits = self._mask(batch.forward(self.actor, x, all_ids), buf_vert.reshape(-1), masks)
         logp_all = F.log_softmax(logits, dim=-1)
         acts = torch.from_numpy(buf_act.reshape(-1))
         logp = logp_all.gather(1, acts[:, None])[:, 0]
         entropy = -(logp_all.exp() * logp_all).sum(dim=-1).mean()
-        value = self._value(x, edges)
+        value = batch.value(self.critic, x, all_ids)
         target = torch.from_numpy((ret.reshape(-1) * scale).astype(np.float32))
         adv = (target - value).detach()
         if cfg.normalise_advantages and adv.numel() > 1:
@@ -324,22 +352,6 @@ class A2C:
         allowed = masks[rows, torch.from_numpy(np.asarray(vertices))]
         return logits.masked_fill(~allowed, -1e9)
 
-    def _value(self, x: torch.Tensor, edges: EdgeIndex) -> torch.Tensor:
-        return self.critic(x, edges).max(dim=-1).values
-
-
-def action_masks(graph: PatrolGraph, action_set: str, n_envs: int) -> torch.Tensor | None:
-    """(E, N, N) booleans: which targets episode e may pick at vertex c; None = all."""
-    if action_set == "all":
-        return None
-    n = graph.n_vertices
-    nbr = torch.zeros(n, n, dtype=torch.bool)
-    rows = np.repeat(np.arange(n), np.diff(graph.indptr))
-    nbr[torch.from_numpy(rows), torch.tensor(graph.indices, dtype=torch.long)] = True
-    out = nbr.expand(n_envs, n, n).clone()
-    if action_set == "mixed":
-        out[0::2] = True  # even episodes: every vertex (the paper's action set)
-    return out
 
 
 LOG_FIELDS = ["update", "graph", "vertices", "env_steps", "wall_seconds", "mean_reward",
@@ -348,21 +360,22 @@ LOG_FIELDS = ["update", "graph", "vertices", "env_steps", "wall_seconds", "mean_
 
 def evaluate_policy(weights: SUNWeights | MNSWeights, graph: PatrolGraph, *, episodes: int = 4,
                     episode_sweeps: float = 4.0, seed: int = 0, greedy: bool = False,
-                    distance_norm: str = "start", action_set: str = "all") -> float:
+                    distance_norm: str = "start", action_set: str = "all",
+                    engine: str = "auto") -> float:
     """Mean undiscounted return of the softmax (or argmax) policy of ``weights`` on
     ``graph``: the single-robot training task, scored the way training sees it."""
     actor: Any = (TorchSUN.from_weights(weights) if isinstance(weights, SUNWeights)
                   else TorchMNS.from_weights(weights))
-    rows, cols, e = edge_inputs(graph)
-    edges = EdgeIndex(rows, cols, e, graph.n_vertices)
+    batch = GraphBatch([graph], episodes, action_set)
+    ids = np.arange(episodes)
     steps = max(1, round(episode_sweeps * graph.n_vertices))
-    env = BatchedPatrol(graph, episodes, steps, seed, distance_norm=distance_norm)
-    masks = action_masks(graph, action_set, episodes)
+    env = batched_patrol(graph, episodes, steps, seed, engine=engine, distance_norm=distance_norm)
+    masks = batch.masks
     gen = torch.Generator().manual_seed(seed)
     obs = env.reset()
     with torch.no_grad():
         for _ in range(steps):
-            logits = A2C._mask(actor(torch.from_numpy(obs), edges), env.vertices, masks)
+            logits = A2C._mask(batch.forward(actor, torch.from_numpy(obs), ids), env.vertices, masks)
             if greedy:
                 act = logits.argmax(dim=-1).numpy()
             else:

@@ -177,7 +177,9 @@ class A2C:
         meta = load_checkpoint(stem, {"actor": self.actor, "critic": self.critic}, self.opt)
         if meta is None:
             return
-        if meta["seed"] != self.seed or meta["config"] != self.config.model_dump():
+        # settings added since the checkpoint was written take their defaults
+        stored = {**A2CConfig().model_dump(), **meta["config"]}
+        if meta["seed"] != self.seed or stored != self.config.model_dump():
             from mrpatrol.errors import ConfigError
             raise ConfigError(f"{stem}.json: checkpoint of another seed/config; "
                               "use a fresh --out directory")

@@ -1,24 +1,65 @@
-"""Training throughput (issue: training our own SUN and MNS).
+"""Training throughput (issues: training our own SUN and MNS; #16 the compiled fast path).
 
 Environment steps per second on this machine, single-threaded:
 
 1. the Gymnasium env (``mrpatrol/Patrol-v0``) with random actions;
-2. the batched training env (16 episodes stepped together) with random actions;
-3. full A2C training (rollouts + updates) of the SUN with the default settings.
+2. the Python batched training env (16 episodes stepped together) with random actions;
+3. the compiled batched env (:class:`~mrpatrol.learn.fast_env.CompiledBatchedPatrol`) on the
+   same graph, and on ``--graphs-per-batch`` graphs × 16 episodes at once; its first call
+   (loading the numba cache, or compiling when the cache is cold) is reported separately,
+   and ``--cold`` also measures a compile from an empty ``NUMBA_CACHE_DIR`` in a subprocess;
+4. full A2C training (rollouts + updates) of the SUN with the default settings, on the
+   Python env and on the compiled env (the same weights: the rollouts are bit-identical);
+5. A2C with ``graphs_per_batch`` graphs per update (bigger batches, same code).
 
 All on random graphs of the paper's training distribution. Prints the machine load
 (the machine is shared, so figures are noisy).
 
-Usage: python bench/train_speed.py [--updates 100] [--graphs 3]
+Usage: python bench/train_speed.py [--updates 100] [--graphs 3] [--graphs-per-batch 16] [--cold]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
+
+_COLD = """
+import time
+t0 = time.perf_counter()
+from mrpatrol.learn.a2c import A2CConfig, training_graph
+from mrpatrol.learn.fast_env import CompiledBatchedPatrol
+g = training_graph(A2CConfig(), 0, 0)
+env = CompiledBatchedPatrol(g, 2, 10, 0)
+env.reset()
+env.step(env.vertices)
+print(time.perf_counter() - t0)
+"""
+
+
+def cold_compile_seconds() -> float:
+    """Import + first reset and step with an empty numba cache, in a fresh process."""
+    with tempfile.TemporaryDirectory() as d:
+        out = subprocess.run([sys.executable, "-c", _COLD], env={**os.environ, "NUMBA_CACHE_DIR": d},
+                             capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def random_steps(env, rng: np.random.Generator, batches: int) -> float:
+    """Env steps per second of ``batches`` random-action steps."""
+    sizes = getattr(env, "env_vertices", None)
+    if sizes is None:
+        sizes = np.full(env.n_envs, env.graph.n_vertices)
+    acts = (rng.random((batches, env.n_envs)) * sizes).astype(np.int64)
+    t0 = time.perf_counter()
+    for k in range(batches):
+        env.step(acts[k])
+    return batches * env.n_envs / (time.perf_counter() - t0)
 
 
 def main() -> None:
@@ -26,6 +67,8 @@ def main() -> None:
     ap.add_argument("--updates", type=int, default=100, help="A2C updates per graph")
     ap.add_argument("--graphs", type=int, default=3)
     ap.add_argument("--steps", type=int, default=20000, help="random-action env steps")
+    ap.add_argument("--graphs-per-batch", type=int, default=16, help="graphs of the many-graph lines")
+    ap.add_argument("--cold", action="store_true", help="also time a compile from an empty cache")
     args = ap.parse_args()
 
     import gymnasium
@@ -54,19 +97,44 @@ def main() -> None:
     g = training_graph(A2CConfig(), 0, 0)
     vec = BatchedPatrol(g, 16, 4 * g.n_vertices, seed=0)
     vec.reset()
-    batches = args.steps // 16
+    py_rate = random_steps(vec, rng, args.steps // 16)
+    print(f"batched env (16 episodes), {g.n_vertices} vertices: {py_rate:,.0f} steps/s")
+
     t0 = time.perf_counter()
-    for _ in range(batches):
-        vec.step(rng.integers(g.n_vertices, size=16))
-    dt = time.perf_counter() - t0
-    print(f"batched env (16 episodes), {g.n_vertices} vertices: {batches * 16 / dt:,.0f} steps/s")
+    from mrpatrol.learn.fast_env import CompiledBatchedPatrol
+
+    fast = CompiledBatchedPatrol(g, 16, 4 * g.n_vertices, seed=0)
+    fast.reset()
+    fast.step(fast.vertices)
+    print(f"compiled env first call (import, pack, numba cache load): {time.perf_counter() - t0:.2f} s")
+    if args.cold:
+        print(f"compiled env cold compile (empty NUMBA_CACHE_DIR, fresh process): "
+              f"{cold_compile_seconds():.2f} s")
+    rate = random_steps(fast, rng, 10 * args.steps // 16)
+    print(f"compiled batched env (16 episodes), {g.n_vertices} vertices: {rate:,.0f} steps/s "
+          f"({rate / py_rate:.0f}× the Python env)")
+    k = args.graphs_per_batch
+    graphs = [training_graph(A2CConfig(), 0, i) for i in range(k)]
+    many = CompiledBatchedPatrol(graphs, 16, [4 * x.n_vertices for x in graphs], list(range(k)))
+    many.reset()
+    rate = random_steps(many, rng, 20 * args.steps // (16 * k))
+    print(f"compiled batched env, {k} graphs × 16 episodes ({many.env_vertices.mean():.0f} vertices "
+          f"on average): {rate:,.0f} steps/s")
+
+    def a2c(label: str, cfg: A2CConfig, engine: str) -> float:
+        res = A2C(cfg, seed=0, engine=engine).train()
+        print(f"A2C training, {label}: {cfg.n_graphs} graphs × {cfg.updates_per_graph} updates × "
+              f"{cfg.n_envs * cfg.graphs_per_batch} episodes × {cfg.n_steps} steps: "
+              f"{res.env_steps:,} env steps in {res.wall_seconds:.1f} s = "
+              f"{res.steps_per_second:,.0f} env steps/s ({res.updates / res.wall_seconds:.1f} updates/s)")
+        return res.steps_per_second
 
     cfg = A2CConfig(n_graphs=args.graphs, updates_per_graph=args.updates)
-    res = A2C(cfg, seed=0).train()
-    print(f"A2C training, {args.graphs} graphs × {args.updates} updates × {cfg.n_envs} episodes × "
-          f"{cfg.n_steps} steps: {res.env_steps:,} env steps in {res.wall_seconds:.1f} s = "
-          f"{res.steps_per_second:,.0f} env steps/s ({res.updates / res.wall_seconds:.1f} "
-          "updates/s)")
+    a2c("default config, Python env", cfg, "python")
+    a2c("default config, compiled env", cfg, "compiled")
+    updates = max(1, args.updates * args.graphs // k)
+    a2c(f"graphs_per_batch={k}, compiled env",
+        A2CConfig(n_graphs=k, graphs_per_batch=k, updates_per_graph=updates), "compiled")
     print(f"load average {os.getloadavg()[0]:.2f}")
 
 

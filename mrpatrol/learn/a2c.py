@@ -84,6 +84,10 @@ class A2CConfig(BaseModel):
     #: graphs trained at once, ``n_envs`` episodes each (1: one graph after the other, as in
     #: the paper; more: bigger batches, more env steps per second — see the module notes)
     graphs_per_batch: int = Field(1, ge=1)
+    #: how the SUNs' forward and backward passes run: "torch" (what the shipped weights were
+    #: trained with) or "compiled" (numba, :mod:`mrpatrol.learn.compiled_sun`: the same
+    #: function, several times faster, equal to torch's to float rounding)
+    sun_kernel: Literal["torch", "compiled"] = "torch"
 
 
 @dataclass
@@ -248,7 +252,7 @@ class A2C:
         env = batched_patrol(graphs[0] if single else graphs, cfg.n_envs, steps[0] if single else steps,
                              seeds[0] if single else seeds, engine=self.engine,
                              distance_norm=cfg.distance_norm, reward=cfg.reward)
-        batch = GraphBatch(graphs, cfg.n_envs, cfg.action_set)
+        batch = GraphBatch(graphs, cfg.n_envs, cfg.action_set, compiled=cfg.sun_kernel == "compiled")
         gen = torch.Generator().manual_seed(_derived(self.seed, ks[0], _TORCH))
         obs = env.reset()
         t_graph = time.perf_counter()

@@ -8,6 +8,10 @@ then one block-diagonal graph of B·N_max vertices (the SUN is local: a vertex's
 depends on its own input and its neighbours' only), padded vertices have no edges, are
 never chosen (their logits are masked like any action outside the action set) and never
 the critic's max.
+
+``compiled=True`` (``A2CConfig.sun_kernel="compiled"``) runs every SUN of the batch through
+:func:`~mrpatrol.learn.compiled_sun.compiled_sun` instead (same function and parameters,
+torch's result to float rounding); an MNS actor stays in torch (it has no edges).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import torch
 
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.learn.env import edge_inputs
-from mrpatrol.models.torch_modules import EdgeIndex
+from mrpatrol.models.torch_modules import EdgeIndex, TorchSUN
 
 #: block edge indices kept per batch (keyed by which episodes the rows are)
 _CACHE = 16
@@ -43,10 +47,18 @@ def action_masks(graph: PatrolGraph, action_set: str, n_envs: int) -> torch.Tens
 class GraphBatch:
     """Forward passes over states of ``n_envs`` episodes on each of ``graphs``."""
 
-    def __init__(self, graphs: Sequence[PatrolGraph], n_envs: int, action_set: str) -> None:
+    def __init__(self, graphs: Sequence[PatrolGraph], n_envs: int, action_set: str,
+                 compiled: bool = False) -> None:
         self.graphs = list(graphs)
         self.single = len(self.graphs) == 1
         self.n_envs = n_envs * len(self.graphs)
+        self.packed = None
+        if compiled:
+            from mrpatrol.learn.compiled_sun import PackedGraphs
+
+            self.packed = PackedGraphs(self.graphs)
+            #: each episode's graph (episodes are graph-major)
+            self.env_graph = np.repeat(np.arange(len(self.graphs)), n_envs)
         if self.single:
             g = self.graphs[0]
             self.edges = EdgeIndex(*edge_inputs(g), g.n_vertices)
@@ -81,6 +93,10 @@ class GraphBatch:
 
     def forward(self, net: torch.nn.Module, x: torch.Tensor, ids: np.ndarray) -> torch.Tensor:
         """Utilities (B, N_max) of the states ``x`` (B, N_max, 2) of episodes ``ids``."""
+        if self.packed is not None and isinstance(net, TorchSUN):
+            from mrpatrol.learn.compiled_sun import compiled_sun
+
+            return compiled_sun(net, x, self.packed, self.env_graph[np.asarray(ids, np.int64)])
         if self.single:
             return net(x, self.edges)
         b = x.shape[0]

@@ -10,7 +10,11 @@ Environment steps per second on this machine, single-threaded:
    and ``--cold`` also measures a compile from an empty ``NUMBA_CACHE_DIR`` in a subprocess;
 4. full A2C training (rollouts + updates) of the SUN with the default settings, on the
    Python env and on the compiled env (the same weights: the rollouts are bit-identical);
-5. A2C with ``graphs_per_batch`` graphs per update (bigger batches, same code).
+5. A2C with ``sun_kernel="compiled"`` (the SUN's forward and backward in numba) and with
+   ``graphs_per_batch`` graphs per update (bigger batches), alone and together.
+
+Each A2C line also gives env steps per CPU second of the process (``time.process_time``),
+the figure to compare on a loaded machine.
 
 All on random graphs of the paper's training distribution. Prints the machine load
 (the machine is shared, so figures are noisy).
@@ -122,19 +126,28 @@ def main() -> None:
           f"on average): {rate:,.0f} steps/s")
 
     def a2c(label: str, cfg: A2CConfig, engine: str) -> float:
+        cpu = time.process_time()
         res = A2C(cfg, seed=0, engine=engine).train()
+        cpu = time.process_time() - cpu
         print(f"A2C training, {label}: {cfg.n_graphs} graphs × {cfg.updates_per_graph} updates × "
               f"{cfg.n_envs * cfg.graphs_per_batch} episodes × {cfg.n_steps} steps: "
               f"{res.env_steps:,} env steps in {res.wall_seconds:.1f} s = "
-              f"{res.steps_per_second:,.0f} env steps/s ({res.updates / res.wall_seconds:.1f} updates/s)")
+              f"{res.steps_per_second:,.0f} env steps/s ({res.updates / res.wall_seconds:.1f} updates/s; "
+              f"{res.env_steps / cpu:,.0f} per CPU second)")
         return res.steps_per_second
 
+    t0 = time.perf_counter()
+    A2C(A2CConfig(n_graphs=1, updates_per_graph=1, n_steps=2, sun_kernel="compiled"), seed=0).train()
+    print(f"compiled SUN first call (numba cache load or compile): {time.perf_counter() - t0:.2f} s")
     cfg = A2CConfig(n_graphs=args.graphs, updates_per_graph=args.updates)
     a2c("default config, Python env", cfg, "python")
     a2c("default config, compiled env", cfg, "compiled")
+    a2c("sun_kernel=compiled, compiled env", cfg.model_copy(update={"sun_kernel": "compiled"}), "compiled")
     updates = max(1, args.updates * args.graphs // k)
-    a2c(f"graphs_per_batch={k}, compiled env",
-        A2CConfig(n_graphs=k, graphs_per_batch=k, updates_per_graph=updates), "compiled")
+    many_cfg = A2CConfig(n_graphs=k, graphs_per_batch=k, updates_per_graph=updates)
+    a2c(f"graphs_per_batch={k}, compiled env", many_cfg, "compiled")
+    a2c(f"graphs_per_batch={k}, sun_kernel=compiled, compiled env",
+        many_cfg.model_copy(update={"sun_kernel": "compiled"}), "compiled")
     print(f"load average {os.getloadavg()[0]:.2f}")
 
 

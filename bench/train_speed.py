@@ -35,23 +35,31 @@ import numpy as np
 
 _COLD = """
 import time
-t0 = time.perf_counter()
+import numpy as np
+import torch
 from mrpatrol.learn.a2c import A2CConfig, training_graph
+from mrpatrol.learn.compiled_sun import PackedGraphs, compiled_sun
 from mrpatrol.learn.fast_env import CompiledBatchedPatrol
+from mrpatrol.models.torch_modules import TorchSUN
 g = training_graph(A2CConfig(), 0, 0)
+t0 = time.perf_counter()
 env = CompiledBatchedPatrol(g, 2, 10, 0)
-env.reset()
+obs = env.reset()
 env.step(env.vertices)
-print(time.perf_counter() - t0)
+t1 = time.perf_counter()
+compiled_sun(TorchSUN(), torch.from_numpy(obs), PackedGraphs([g]), np.zeros(2, np.int64)).sum().backward()
+print(t1 - t0, time.perf_counter() - t1)
 """
 
 
-def cold_compile_seconds() -> float:
-    """Import + first reset and step with an empty numba cache, in a fresh process."""
+def cold_compile_seconds() -> tuple[float, float]:
+    """Seconds of the first env reset + step, and of the first compiled-SUN forward +
+    backward, with an empty numba cache in a fresh process (imports not counted)."""
     with tempfile.TemporaryDirectory() as d:
         out = subprocess.run([sys.executable, "-c", _COLD], env={**os.environ, "NUMBA_CACHE_DIR": d},
                              capture_output=True, text=True, check=True)
-    return float(out.stdout.strip().splitlines()[-1])
+    env_s, sun_s = out.stdout.strip().splitlines()[-1].split()
+    return float(env_s), float(sun_s)
 
 
 def random_steps(env, rng: np.random.Generator, batches: int) -> float:
@@ -112,8 +120,9 @@ def main() -> None:
     fast.step(fast.vertices)
     print(f"compiled env first call (import, pack, numba cache load): {time.perf_counter() - t0:.2f} s")
     if args.cold:
-        print(f"compiled env cold compile (empty NUMBA_CACHE_DIR, fresh process): "
-              f"{cold_compile_seconds():.2f} s")
+        env_s, sun_s = cold_compile_seconds()
+        print(f"cold compile (empty NUMBA_CACHE_DIR, fresh process): env {env_s:.2f} s, "
+              f"compiled SUN {sun_s:.2f} s")
     rate = random_steps(fast, rng, 10 * args.steps // 16)
     print(f"compiled batched env (16 episodes), {g.n_vertices} vertices: {rate:,.0f} steps/s "
           f"({rate / py_rate:.0f}× the Python env)")

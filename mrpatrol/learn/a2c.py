@@ -300,7 +300,7 @@ class A2C:
             for t in range(t_len):
                 buf_obs[t] = obs
                 buf_vert[t] = env.vertices
-                logits = self._mask(batch.forward(self.actor, torch.from_numpy(obs), ids),
+                logits = self._mask(batch.forward(self.actor, torch.from_numpy(obs), ids, remember=True),
                                     env.vertices, masks)
                 probs = torch.softmax(logits, dim=-1)
                 act = torch.multinomial(probs, 1, generator=gen)[:, 0].numpy()
@@ -327,7 +327,7 @@ class A2C:
             ret[t] = nxt
         x = torch.from_numpy(buf_obs.reshape(t_len * n_env, n, 2))
         all_ids = np.tile(ids, t_len)
-        logits = self._mask(batch.forward(self.actor, x, all_ids), buf_vert.reshape(-1), masks)
+        logits = self._mask(batch.forward(self.actor, x, all_ids, reuse=True), buf_vert.reshape(-1), masks)
         logp_all = F.log_softmax(logits, dim=-1)
         acts = torch.from_numpy(buf_act.reshape(-1))
         logp = logp_all.gather(1, acts[:, None])[:, 0]

@@ -46,12 +46,18 @@ def _params(net: TorchSUN) -> tuple[np.ndarray, ...]:
 
 class _SUN(torch.autograd.Function):
     @staticmethod
-    def forward(ctx, x, w1h, w1o, w2h, w2o, c, net, packed, state_graph):
+    def forward(ctx, x, w1h, w1o, w2h, w2o, c, net, packed, state_graph, memo, known):
         from mrpatrol.sim.compiled.sun_grad import sun_forward
 
         xa = np.ascontiguousarray(x.detach().numpy(), np.float32)
         params = _params(net)
-        out, keep_s1, keep_agg = sun_forward(xa, state_graph, *packed.arrays(), *params, float(net.slope))
+        if known is None:
+            out, keep_s1, keep_agg = sun_forward(xa, state_graph, *packed.arrays(), *params,
+                                                 float(net.slope))
+        else:
+            out, keep_s1, keep_agg = known
+        if memo is not None:
+            memo.append((out, keep_s1, keep_agg))
         ctx.saved = (keep_s1, keep_agg, xa, params, packed, state_graph, float(net.slope))
         return torch.from_numpy(out)
 
@@ -64,12 +70,17 @@ class _SUN(torch.autograd.Function):
                              state_graph, *packed.arrays(), *params, slope)
         shapes = ((-1, 2), (1, -1), (-1, 3), (1, -1), (-1,))
         out = [torch.from_numpy(gr.reshape(s)).float() for gr, s in zip(grads, shapes, strict=True)]
-        return None, *out, None, None, None
+        return None, *out, None, None, None, None, None
 
 
-def compiled_sun(net: TorchSUN, x: torch.Tensor, packed: PackedGraphs,
-                 state_graph: np.ndarray) -> torch.Tensor:
+def compiled_sun(net: TorchSUN, x: torch.Tensor, packed: PackedGraphs, state_graph: np.ndarray,
+                 memo: list | None = None, known: tuple | None = None) -> torch.Tensor:
     """``net``'s utilities (B, N_max) of states ``x`` (B, N_max, 2), state b on graph
-    ``state_graph[b]`` of ``packed``; differentiable in ``net``'s parameters."""
+    ``state_graph[b]`` of ``packed``; differentiable in ``net``'s parameters.
+
+    ``memo``: a list the forward pass's results are appended to; ``known``: results of
+    earlier passes over exactly these states with exactly these parameters (concatenated),
+    used instead of computing them again (A2C's update over its rollout's states)."""
     return _SUN.apply(x, net.f1_hidden.weight, net.f1_out.weight, net.f2_hidden.weight,
-                      net.f2_out.weight, net.c, net, packed, np.ascontiguousarray(state_graph, np.int64))
+                      net.f2_out.weight, net.c, net, packed, np.ascontiguousarray(state_graph, np.int64),
+                      memo, known)

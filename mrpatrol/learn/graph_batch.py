@@ -59,6 +59,8 @@ class GraphBatch:
             self.packed = PackedGraphs(self.graphs)
             #: each episode's graph (episodes are graph-major)
             self.env_graph = np.repeat(np.arange(len(self.graphs)), n_envs)
+        #: compiled passes remembered per network (see :meth:`forward`)
+        self._memo: dict[int, list] = {}
         if self.single:
             g = self.graphs[0]
             self.edges = EdgeIndex(*edge_inputs(g), g.n_vertices)
@@ -91,12 +93,23 @@ class GraphBatch:
                 self._blocks.popitem(last=False)
         return hit
 
-    def forward(self, net: torch.nn.Module, x: torch.Tensor, ids: np.ndarray) -> torch.Tensor:
-        """Utilities (B, N_max) of the states ``x`` (B, N_max, 2) of episodes ``ids``."""
+    def forward(self, net: torch.nn.Module, x: torch.Tensor, ids: np.ndarray, *,
+                remember: bool = False, reuse: bool = False) -> torch.Tensor:
+        """Utilities (B, N_max) of the states ``x`` (B, N_max, 2) of episodes ``ids``.
+
+        Compiled SUN only (else ignored): ``remember`` keeps this pass's results for ``net``;
+        ``reuse`` takes the passes remembered since the last reuse instead of computing
+        again — they must be of exactly these states, in order, with ``net``'s parameters
+        unchanged since (A2C: the rollout's actor passes, then its update)."""
         if self.packed is not None and isinstance(net, TorchSUN):
             from mrpatrol.learn.compiled_sun import compiled_sun
 
-            return compiled_sun(net, x, self.packed, self.env_graph[np.asarray(ids, np.int64)])
+            known = None
+            memo = self._memo.pop(id(net), None) if reuse else None
+            if memo and sum(len(m[0]) for m in memo) == x.shape[0]:
+                known = tuple(np.concatenate([m[k] for m in memo]) for k in range(3))
+            return compiled_sun(net, x, self.packed, self.env_graph[np.asarray(ids, np.int64)],
+                                self._memo.setdefault(id(net), []) if remember else None, known)
         if self.single:
             return net(x, self.edges)
         b = x.shape[0]

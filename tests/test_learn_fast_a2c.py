@@ -104,3 +104,23 @@ def test_old_checkpoint_without_new_settings_still_resumes(tmp_path):
 def test_bad_engine_is_a_config_error():
     with pytest.raises(ConfigError, match="engine must be one of auto, compiled, python"):
         A2C(A2CConfig(), seed=0, engine="gpu")
+
+
+def test_cli_trains_with_the_fast_settings(tmp_path):
+    from typer.testing import CliRunner
+
+    from mrpatrol.cli import app
+    from mrpatrol.models import load_weights
+
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["train", "sun", "--instances", "1", "--workers", "1", "--out", str(out),
+                                 "--set", "n_graphs=2", "--set", "graphs_per_batch=2", "--set",
+                                 "sun_kernel=compiled", "--set", "updates_per_graph=4", "--set", "n_envs=2",
+                                 "--set", "n_steps=4", "--set", "episode_sweeps=1", "--val-graphs", "1",
+                                 "--val-robots", "1", "--val-duration", "100", "-q"])
+    assert r.exit_code == 0, r.output
+    assert load_weights(out / "sun.json", "sun") is not None
+    meta = json.loads((out / "sun.json").read_text())["meta"]
+    assert meta["config"]["sun_kernel"] == "compiled", f"config not recorded: {meta.get('config')}"
+    r = CliRunner().invoke(app, ["train", "sun", "--out", str(tmp_path / "x"), "--set", "sun_kernel=gpu"])
+    assert r.exit_code == 2 and r.output.startswith("error: --set sun_kernel"), r.output

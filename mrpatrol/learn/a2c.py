@@ -21,7 +21,8 @@ resumed from a checkpoint (written after every graph) equals an uninterrupted on
 graphs at once: each update steps ``n_envs`` episodes on each graph of the group (the
 group's graphs, env seeds and episode lengths are those the graphs have when trained one
 by one), padded into one batch (:mod:`mrpatrol.learn.graph_batch`); a group counts as
-its graphs for ``n_graphs``, the checkpoint and the snapshots.
+its graphs for ``n_graphs``, the checkpoint and the snapshots; its log rows name its first
+graph and its largest vertex count.
 """
 
 from __future__ import annotations

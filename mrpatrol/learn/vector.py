@@ -9,6 +9,11 @@ at once with new seeded start vertices.
 ``events`` (map events only: close, open, slow; docs/open-world.md) are applied in every
 episode, at their times from the episode's start; a team event (fail, join, attrition)
 would leave a batch slot without its robot, so it is refused.
+
+This is the reference implementation; training steps
+:class:`~mrpatrol.learn.fast_env.CompiledBatchedPatrol` (the same arrays, bit for bit, from
+one compiled call per step, also over many graphs at once) whenever it runs the options
+(:func:`~mrpatrol.learn.fast_env.batched_patrol`).
 """
 
 from __future__ import annotations

@@ -10,9 +10,10 @@ Scenarios per map family (``--families``, reported separately):
   (:func:`mrpatrol.graph.generators.family_graph`, seeds 1000 + i, sizes log-spaced over
   ``--family-sizes``), seeded random starts.
 
-Team sizes ``--robots``, ``--runs`` runs each. Strategies: every ``--candidate``
-(``LABEL=STRATEGY:WEIGHTS``; default: the package's SUN and MNS as ``ours-suns``,
-``ours-mns``), the published SUN and MNS (``published_weights.json``), and the
+Team sizes ``--robots``, ``--runs`` runs each, message loss ``--loss`` (per recipient; 0 by
+default). Strategies: every ``--candidate`` (``LABEL=STRATEGY:WEIGHTS``; default: the
+package's SUN, MNS and VNS as ``ours-suns``, ``ours-mns``, ``ours-vns``), the published SUN
+and MNS (``published_weights.json``), and the
 ``--baselines`` (default SEBS and MSP). Per family it prints each strategy's relative
 mean and mean-max idleness (each run ÷ the lowest per-strategy average of its scenario,
 as in paper-main; μ over runs), the mean ratio candidate / published MNS per scenario
@@ -21,7 +22,7 @@ for both metrics, and the Dunn–Holm adjusted p-value of candidate vs published
 
 Usage: python bench/trained_vs_published.py [--shared ../shared] [--candidate L=S:W ...]
        [--families paper,corridor,gridlike,street] [--runs 5] [--duration 3600]
-       [--robots 1,2,4,6,8,12] [--workers 1] [--json OUT]
+       [--robots 1,2,4,6,8,12] [--loss 0] [--workers 1] [--json OUT]
 """
 
 from __future__ import annotations
@@ -65,15 +66,15 @@ def load(spec: str):
 
 def one(job: tuple) -> tuple:
     """(key, (mean idleness, mean-max idleness)) of one run: job = (graph spec, map name,
-    family, strategy, label, weights, k, run, duration)."""
+    family, strategy, label, weights, k, run, duration, loss)."""
     import mrpatrol
 
-    spec, name, family, strategy, label, weights, k, run, duration = job
+    spec, name, family, strategy, label, weights, k, run, duration, loss = job
     g = load(spec)
     starts = starts_for(g, name, k, run)[0] if family == "paper" else None
     params = {} if weights is None else {"weights": weights}
     res = mrpatrol.simulate(g, strategy=strategy, n_agents=k, duration=duration, seed=run,
-                            starts=starts, **params)
+                            starts=starts, loss=loss, **params)
     return (family, name, label, k, run), (float(res.mean_idleness), float(res.mean_max_idleness))
 
 
@@ -86,6 +87,7 @@ def family_graphs(family: str, count: int, lo: int, hi: int) -> dict[str, str]:
 
 def parse_candidates(values: list[str] | None) -> list[tuple[str, str, str]]:
     from mrpatrol.models.defaults import default_weights_path
+    from mrpatrol.models.vns_weights import default_vns_path
 
     if not values:
         out = []
@@ -94,6 +96,7 @@ def parse_candidates(values: list[str] | None) -> list[tuple[str, str, str]]:
             if p is None:
                 sys.exit("the package ships no weights yet; pass --candidate LABEL=STRATEGY:FILE")
             out.append((label, strat, str(p)))
+        out.append(("ours-vns", "vns", str(default_vns_path())))
         return out
     out = []
     for v in values:
@@ -138,6 +141,17 @@ def summarise(results: dict, family: str, names, robots, runs, labels, cand_labe
             rec[f"{metric}_ratio_to_published_mns"] = statistics.fmean(ratios)
             rec[f"{metric}_worst_scenario_ratio"] = max(ratios)
             rec[f"{metric}_dunn_holm_p_vs_published_mns"] = float(p.loc[c, PUB_MNS])
+        for lab in labels:  # per map: mean over team sizes of strategy / published MNS
+            for m in names:
+                ratios = []
+                for k in robots:
+                    sel = (df["map"] == m) & (df["robots"] == k)
+                    if sel.any():
+                        ratios.append(df.loc[sel & (df["strategy"] == lab), metric].mean()
+                                      / df.loc[sel & (df["strategy"] == PUB_MNS), metric].mean())
+                if ratios:
+                    out.setdefault("per_map", {}).setdefault(m, {}).setdefault(lab, {})[metric] = \
+                        statistics.fmean(ratios)
     out["per_scenario"] = (df.groupby(["map", "robots", "strategy"])[["mean_idleness",
                                                                       "mean_max_idleness"]]
                            .mean().reset_index().to_dict("records"))
@@ -156,6 +170,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--duration", type=float, default=3600.0)
     ap.add_argument("--robots", default="1,2,4,6,8,12")
+    ap.add_argument("--loss", type=float, default=0.0, help="message loss probability (per recipient)")
     ap.add_argument("--maps", default=",".join(MAPS))
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--json", default=None, help="also write all figures to this JSON file")
@@ -181,7 +196,7 @@ def main() -> None:
     variants = [*cands, (PUB_SUN, "suns", str(published)), (PUB_MNS, "mns", str(published))]
     variants += [(b, b, None) for b in args.baselines.split(",") if b in available_strategies()]
     labels = [v[0] for v in variants]
-    jobs = [(spec, name, f, s, label, w, k, run, args.duration)
+    jobs = [(spec, name, f, s, label, w, k, run, args.duration, args.loss)
             for f, gs in graphs.items() for name, spec in gs.items() for k in robots
             if k <= load(spec).n_vertices for run in range(args.runs) for label, s, w in variants]
     t0 = time.perf_counter()
@@ -195,7 +210,8 @@ def main() -> None:
 
     print(f"candidates: {', '.join(f'{c[0]} = {c[1]} with {c[2]}' for c in cands)}; "
           f"published: {published}")
-    print(f"{args.runs} runs × {args.duration:g} s per scenario, robots {args.robots}")
+    print(f"{args.runs} runs × {args.duration:g} s per scenario, robots {args.robots}, "
+          f"message loss {args.loss:g}")
     report = {}
     for f, gs in graphs.items():
         s = summarise(results, f, list(gs), robots, args.runs, labels, [c[0] for c in cands])
@@ -212,6 +228,11 @@ def main() -> None:
                   f"{r['mean_max_idleness_ratio_to_published_mns']:.3f} (worst "
                   f"{r['mean_max_idleness_worst_scenario_ratio']:.3f}, p "
                   f"{r['mean_max_idleness_dunn_holm_p_vs_published_mns']:.3g}); goal ≤ 0.95")
+        print("per map, mean over team sizes of strategy / published MNS (mean; mean-max):")
+        for m, recs in s.get("per_map", {}).items():
+            cells = "  ".join(f"{lab} {r['mean_idleness']:.3f};{r['mean_max_idleness']:.3f}"
+                              for lab, r in recs.items() if lab != PUB_MNS)
+            print(f"  {m:<16}{cells}")
     print(f"\n{len(jobs)} runs in {wall:.0f} s wall")
     if args.json:
         Path(args.json).write_text(json.dumps({"families": report, "wall_seconds": wall,

@@ -18,6 +18,7 @@ _BUILTIN: dict[str, str] = {
     "cr": "mrpatrol.strategies.cr:ConscientiousReactive",
     "mns": "mrpatrol.strategies.mns:MNS",
     "suns": "mrpatrol.strategies.suns:SUNS",
+    "vns": "mrpatrol.strategies.vns:VNS",
     "gbs": "mrpatrol.strategies.gbs:GBS",
     "sebs": "mrpatrol.strategies.sebs:SEBS",
     "cbls": "mrpatrol.strategies.cbls:CBLS",

@@ -1,0 +1,203 @@
+"""VNS, the Voronoi-cell network strategy (issue 14: beyond the paper's SUNS/MNS).
+
+MNS (:mod:`mrpatrol.strategies.mns`) lets a robot of a team rank only its neighbours and
+skip announced goals; it never knows where its teammates *are*. VNS uses what the team
+already broadcasts — SUNS/MNS's ``intent(reached, next)`` messages, nothing new — to give
+each robot the teammates' announced goals, and at each vertex c it
+
+1. computes ``G(v)``, the shortest-path distance from every vertex v to the nearest
+   teammate's announced goal (rows of the distance table; ``G = ∞`` while no goal is
+   known, e.g. a lone robot or every message lost);
+2. takes as candidates the robot's own (slack) Voronoi cell: ``D(c,v) ≤ (1 + m)·G(v)``,
+   v ≠ c, with the learned margin m;
+3. scores each candidate with a small network (:class:`mrpatrol.models.vns_weights.VNSNetwork`):
+   ``Σ_k act(a_k·I(v)/I_max + b_k·D(c,v)/δ + g_k·max(1 − G(v)/δ, 0), alpha_k)`` (the
+   MNS with a team-proximity input added: 1 at a teammate's goal, 0 from δ away or with
+   no teammate known, so a lone robot is exactly an MNS robot), aims at the best one
+   (lowest id on ties) and steps to the neighbour w minimising ``D(c,w) + D(w,T)``, as
+   MNS's long-range step does;
+4. falls back to MNS's neighbour rule (network utility of each neighbour minus
+   ``intention_penalty`` per announcing robot) if its cell holds no vertex but c;
+5. broadcasts ``intent(reached=c, next=w)`` as SUNS/MNS do (a lone robot sends nothing).
+
+Everything is decentralised: a robot's decision uses only its own idleness belief and the
+messages it received. A decision costs O(N·(k + 1)) numpy work (one distance row per known
+teammate goal and one for c), like MNS's own long-range step with one robot.
+Inputs follow MNS (``neural.py``): priorities weight the idleness input, mixed-speed teams
+scale the distances by ``v_team / v_own``. Idea: a Voronoi partition by the teammates'
+current goals, as in the partition-based patrolling literature (e.g. Portugal & Rocha's
+survey, "Multi-robot patrolling algorithms: examining performance and scalability",
+Advanced Robotics 27(5), 2013), learned weights as in Ward, McConville, Hunt,
+arXiv:2412.11916.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import BaseModel
+
+from mrpatrol.models.vns_weights import VNSNetwork, resolve_vns_weights
+from mrpatrol.strategies.intentions import INTENT
+from mrpatrol.strategies.neural import NeuralParams, NeuralStrategy
+
+
+class VNSParams(NeuralParams):
+    """MNS's parameters; ``weights`` is a VNS weights file (default: the packaged one)."""
+
+
+class VNS(NeuralStrategy):
+    name = "vns"
+    model_name = None  # VNS loads its own weights format (mrpatrol.models.vns_weights)
+    Params: ClassVar[type[BaseModel]] = VNSParams
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.net = VNSNetwork(resolve_vns_weights(self.params.weights))
+        self._slack = 1.0 + self.net.margin
+        #: per teammate, its last heard intention (reached, next, delivery time)
+        self._last_heard: dict[int, tuple[int, int, float]] = {}
+
+    # ------------------------------------------------------------ messages
+    def read_inbox(self) -> None:
+        """Apply the intentions as MNS does, after filling the gaps left by lost messages.
+
+        A teammate announces every edge it takes (``reached → next``). When its new
+        message does not start where its previous one ended, the messages in between were
+        lost; it then went from the old ``next`` g0 to the new ``reached`` r1, and the
+        robot assumes a shortest path, each vertex visited at the earliest time consistent
+        with the old message (its delivery + travel time at the robot's own speed; never
+        later than the new delivery). This only moves last-visit times forward for vertices
+        the teammate must (on that assumption) have crossed; with ideal communication there
+        is never a gap and the belief is MNS's.
+        """
+        box, prev, me = self.inbox, self._last_heard, self.agent_id
+        for msg, t in box:
+            if msg.kind != INTENT or msg.sender == me:
+                continue
+            r1, g1 = msg.data
+            old = prev.get(msg.sender)
+            prev[msg.sender] = (r1, g1, t)
+            if old is None or old[1] == r1:
+                continue
+            self._infer_path(old, r1, t)
+        super().read_inbox()
+
+    def _infer_path(self, old: tuple[int, int, float], r1: int, t1: float) -> None:
+        r0, g0, t0 = old
+        g = self.graph
+        paths, speed, visit = g.paths, self.speed, self.belief.visit
+        if self._changed_map and not np.isfinite(paths.distance(g0, r1)):
+            return
+        at = t0 + g.adjacency_lengths[r0].get(g0, paths.distance(r0, g0)) / speed
+        if not at < t1:
+            return
+        visit(g0, at)
+        u = g0
+        for v in paths.path(g0, r1)[:-1]:
+            at += g.adjacency_lengths[u].get(v, 0.0) / speed
+            if not at < t1:
+                return
+            visit(v, at)
+            u = v
+
+    # ------------------------------------------------------------ inputs
+    def _team_distance(self, t: float, n: int) -> np.ndarray:
+        """G: distance from every vertex to the nearest teammate (∞ while none is known).
+
+        A teammate reaches its announced goal one announced edge after its message, and
+        then announces again. An intention older than that (the next message was lost)
+        only says that the teammate is somewhere within ``slack = speed · age − edge
+        length`` of that goal: its distances grow by the slack, so the robot keeps
+        claiming the vertices the teammate may have left (a gap in coverage costs more
+        than a double visit), and a slack above one second's travel marks the team's
+        positions as stale (:meth:`_cell_step` then uses MNS's neighbour rule). With ideal
+        communication every intention is superseded on arrival: G is the plain distance
+        to the goals.
+        """
+        me = self.agent_id
+        held = self.expiry.held if self.expiry.ttl is not None else ()
+        lens, speed = self.graph.adjacency_lengths, self.speed
+        goals, slacks, late = [], [], 0.0
+        for s, g in enumerate(self.intent):
+            if g < 0 or s == me:
+                continue
+            goals.append(g)
+            item = held[s] if s < len(held) else None
+            slack = 0.0
+            if item is not None:
+                msg, delivered = item
+                slack = max(speed * (t - delivered) - lens[msg.data[0]].get(g, 0.0), 0.0)
+            slacks.append(slack)
+            late = max(late, slack)
+        self._stale = late > speed
+        if not goals:
+            return np.full(n, np.inf)
+        paths = self.graph.paths
+        rows = paths.matrix[goals] if paths.dense else np.array([paths.row(g) for g in goals])
+        if late > 0:
+            rows += np.array(slacks)[:, None]
+        return rows.min(axis=0)
+
+    # ------------------------------------------------------------ decisions
+    def _cell_step(self, c: int, t: float, inv_imax: float) -> int:
+        paths = self.graph.paths
+        row = paths.row(c)
+        team = self._team_distance(t, len(row))
+        mine = row <= self._slack * team
+        mine[c] = False
+        if self._changed_map:
+            mine &= np.isfinite(row)
+        idle = t - np.asarray(self.belief.last)
+        if self._scale_array is not None:
+            idle *= self._scale_array
+        k = self.inv_delta
+        if self._stale or not mine.any():
+            dist = row * k
+            if self._changed_map:
+                dist = np.where(np.isfinite(dist), dist, 0.0)
+            util = self.net.utilities(idle * inv_imax, dist, np.maximum(1.0 - team * k, 0.0))
+            return self._neighbour_step(c, util)
+        cand = np.flatnonzero(mine)  # ascending: argmax's first index is the lowest id
+        x = idle[cand]
+        top = float(x.max())
+        if top > 0:
+            x *= 1.0 / top
+        util = self.net.utilities(x, row[cand] * k, np.maximum(1.0 - team[cand] * k, 0.0))
+        target = int(cand[int(np.argmax(util))])
+        to_target = paths.row(target)
+        nbrs = self.graph.adjacency[c]
+        cost = [d + float(to_target[w])
+                for w, d in zip(nbrs, self.views.neighbour_distances(c), strict=True)]
+        return nbrs[int(np.argmin(cost))]
+
+    def _neighbour_step(self, c: int, util: np.ndarray) -> int:
+        pen, cnt = self._penalty, self.n_intent
+        best, best_u = -1, 0.0
+        for w in self.graph.adjacency[c]:
+            u = float(util[w]) - pen * cnt[w]
+            if best < 0 or u > best_u:
+                best, best_u = w, u
+        return best
+
+    def _local_step(self, c: int, t: float, inv_imax: float) -> int:
+        return self._cell_step(c, t, inv_imax)
+
+    def _long_range_step(self, c: int, t: float, inv_imax: float) -> int:
+        return self._cell_step(c, t, inv_imax)
+
+    def neighbour_utilities(self, c: int, t: float, inv_imax: float) -> list[float]:
+        """The network's utilities of c's neighbours (MNS's inputs plus the team proximity)."""
+        row, k = self.graph.paths.row(c), self.inv_delta
+        team = self._team_distance(t, len(row))
+        idle = (t - np.asarray(self.belief.last)) * inv_imax
+        if self._scale_array is not None:
+            idle *= self._scale_array
+        nb = list(self.graph.adjacency[c])
+        util = self.net.utilities(idle[nb], row[nb] * k, np.maximum(1.0 - team[nb] * k, 0.0))
+        return [float(u) for u in util]
+
+    def all_utilities(self, x: np.ndarray) -> np.ndarray:
+        """Utilities from an (N, 2) MNS-style feature array, no teammate known (proximity 0)."""
+        return self.net.utilities(x[:, 0], x[:, 1], np.zeros(len(x)))

@@ -1,0 +1,138 @@
+"""VNS, the Voronoi-cell network strategy (issue 14): contract, weights file, decisions."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import mrpatrol
+from mrpatrol.errors import ConfigError
+from mrpatrol.graph import generators
+from mrpatrol.learn.vns_search import from_vector, to_vector
+from mrpatrol.models.vns_weights import (
+    VNSNetwork,
+    default_vns_path,
+    load_vns_weights,
+    parse_vns_weights,
+)
+from mrpatrol.strategies.base import Message
+from mrpatrol.strategies.intentions import INTENT
+from mrpatrol.strategies.vns import VNS
+from mrpatrol.testing import check_strategy
+
+
+def test_vns_passes_the_strategy_contract() -> None:
+    passed = check_strategy("vns")
+    assert "determinism" in passed and "no_messages" in passed, f"checks run: {passed}"
+
+
+def test_same_seed_gives_the_same_run_also_under_loss() -> None:
+    g = generators.random_euclidean(30, 45, 2.0, 12.0, np.random.default_rng(3))
+    for loss in (0.0, 0.5):
+        a = mrpatrol.simulate(g, strategy="vns", n_agents=4, duration=900, seed=7, loss=loss)
+        b = mrpatrol.simulate(g, strategy="vns", n_agents=4, duration=900, seed=7, loss=loss)
+        for f in ("visit_time", "visit_agent", "visit_vertex", "visit_goal"):
+            assert np.array_equal(getattr(a.trace, f), getattr(b.trace, f)), \
+                f"loss {loss}: two runs with one seed differ in {f}"
+        assert a.mean_idleness == b.mean_idleness
+
+
+def test_the_packaged_weights_load_and_stay_small() -> None:
+    path = default_vns_path()
+    assert path.is_file(), f"{path} is not shipped"
+    w = load_vns_weights(path)
+    assert len(w.neurons) >= 1 and w.n_parameters <= 100, f"{w.n_parameters} parameters"
+    assert w.margin >= 0
+    doc = json.loads(path.read_text())
+    assert "command" in doc["meta"], "the shipped file must say how it was made"
+
+
+@pytest.mark.parametrize(("doc", "needle"), [
+    ({"mns": {"neurons": []}}, "no 'vns' section"),
+    ({"vns": {"neurons": [{"a": 1, "b": 2, "alpha": 0.1}]}}, "vns.neurons.0.g"),
+    ({"vns": {"neurons": [{"a": float("nan"), "b": 0, "g": 0, "alpha": 0}]}}, "not finite"),
+    ({"vns": {"neurons": [{"a": 1, "b": 0, "g": 0, "alpha": 0}], "margin": -1}}, "margin"),
+    ([1, 2], "JSON object"),
+])
+def test_bad_weights_are_refused_in_one_line(doc, needle) -> None:
+    with pytest.raises(ConfigError) as exc:
+        parse_vns_weights(doc, source="w.json")
+    msg = str(exc.value)
+    assert needle in msg and "\n" not in msg, msg
+
+
+def test_a_missing_or_broken_weights_file_is_a_config_error(tmp_path) -> None:
+    with pytest.raises(ConfigError, match="not found"):
+        mrpatrol.simulate("cycle:6:5", strategy="vns", n_agents=2, duration=30,
+                          weights=str(tmp_path / "none.json"))
+    bad = tmp_path / "bad.json"
+    bad.write_text("{")
+    with pytest.raises(ConfigError, match="invalid JSON"):
+        load_vns_weights(bad)
+
+
+def test_vector_round_trip() -> None:
+    w = load_vns_weights(default_vns_path())
+    assert from_vector(to_vector(w)) == w
+    with pytest.raises(ConfigError, match="4 numbers per neuron"):
+        from_vector([1.0, 2.0, 3.0])
+
+
+def test_network_matches_its_formula() -> None:
+    w = parse_vns_weights({"vns": {"neurons": [{"a": 2, "b": -1, "g": 0.5, "alpha": 0.1},
+                                               {"a": -1, "b": 0, "g": 1, "alpha": 3}]}})
+    idle, dist, gap = np.array([1.0, 0.2]), np.array([0.5, 1.0]), np.array([1.0, 0.0])
+
+    def act(z, a):
+        return z if z > 0 else a * z
+    want = [act(2 * i - d + 0.5 * q, 0.1) + act(-i + q, 3) for i, d, q in zip(idle, dist, gap, strict=True)]
+    assert np.allclose(VNSNetwork(w).utilities(idle, dist, gap), want)
+
+
+def _line() -> mrpatrol.PatrolGraph:
+    """The path 0-1-...-9 with 1 m edges."""
+    return mrpatrol.PatrolGraph.from_edges([(i, 0) for i in range(10)], [(i, i + 1) for i in range(9)])
+
+
+def _robot(graph, n_agents: int = 2, agent: int = 0) -> VNS:
+    r = VNS(agent, graph, n_agents, np.random.default_rng(0))
+    r.on_start(0, 0.0)
+    return r
+
+
+def test_the_target_stays_in_the_robots_own_cell() -> None:
+    # a 10-vertex path 0-1-...-9; robot 0 at vertex 4, its teammate heading to vertex 6:
+    # vertex 9 is the idlest but the teammate's; the robot must head the other way
+    g = _line()
+    r = _robot(g)
+    r.belief.last = [5.0, 5.0, 5.0, 5.0, 9.0, 9.0, 9.0, 0.0, 0.0, 0.0]
+    r.belief.amin = -1
+    r.inbox.append((Message(1, INTENT, (5, 6)), 9.5))
+    goal, msgs = r.on_arrival(4, 10.0)
+    assert goal == 3, f"went to {goal}: the idle end 7-9 is nearer the teammate's goal 6"
+    assert msgs and msgs[0].data == (4, 3)
+
+
+def test_lost_messages_are_bridged_along_a_shortest_path() -> None:
+    g = _line()
+    r = _robot(g)
+    r.speed = 1.0
+    r.on_message(Message(1, INTENT, (2, 3)), 10.0)  # teammate leaves 2 for 3 at t = 10
+    r.on_message(Message(1, INTENT, (6, 7)), 20.0)  # next heard at 6: 3-4-5 were crossed
+    last = r.belief.last
+    assert last[3] == pytest.approx(11.0) and last[4] == pytest.approx(12.0), last
+    assert last[5] == pytest.approx(13.0) and last[6] == 20.0, last
+    assert last[8] == 0.0, "vertices beyond the teammate's reach stay unvisited"
+
+
+def test_a_late_message_never_moves_visits_past_its_delivery() -> None:
+    g = _line()
+    r = _robot(g)
+    r.speed = 1.0
+    r.on_message(Message(1, INTENT, (0, 1)), 10.0)
+    r.on_message(Message(1, INTENT, (8, 9)), 12.5)  # impossible at speed 1: bridge only to t
+    assert all(v < 12.5 for v in r.belief.last[1:8]), r.belief.last
+    assert r.belief.last[4] == 0.0 and math.isclose(r.belief.last[2], 12.0)

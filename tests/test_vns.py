@@ -75,8 +75,8 @@ def test_a_missing_or_broken_weights_file_is_a_config_error(tmp_path) -> None:
 
 
 def test_vector_round_trip() -> None:
-    w = load_vns_weights(default_vns_path())
-    assert from_vector(to_vector(w)) == w
+    w = from_vector(to_vector(load_vns_weights(default_vns_path())))  # rounded to 10 digits
+    assert from_vector(to_vector(w)) == w, "decoding an encoded candidate changed it"
     with pytest.raises(ConfigError, match="4 numbers per neuron"):
         from_vector([1.0, 2.0, 3.0])
 
@@ -136,3 +136,16 @@ def test_a_late_message_never_moves_visits_past_its_delivery() -> None:
     r.on_message(Message(1, INTENT, (8, 9)), 12.5)  # impossible at speed 1: bridge only to t
     assert all(v < 12.5 for v in r.belief.last[1:8]), r.belief.last
     assert r.belief.last[4] == 0.0 and math.isclose(r.belief.last[2], 12.0)
+
+
+def test_the_shipped_weights_score_their_recorded_search_objective() -> None:
+    """The packaged file is the best candidate of the recorded CMA-ES run: re-scoring it on
+    that run's search set (random training graphs, ideal and lossy) gives the recorded
+    objective exactly (the search is a function of its seeds; ~48 short runs)."""
+    from mrpatrol.learn.mns_search import SearchSet
+    from mrpatrol.learn.vns_search import objective
+
+    meta = json.loads(default_vns_path().read_text())["meta"]
+    ss = SearchSet(**meta["search_set"])
+    got = objective(load_vns_weights(default_vns_path()), ss, tuple(meta["losses"]))
+    assert got == meta["objective"], f"re-scored {got!r}, the file records {meta['objective']!r}"

@@ -29,6 +29,12 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     params = strategy_cls.parse_params(dict(scenario.params))
     fail_t = np.array([float(e.at) for e in events], dtype=np.float64)
     fail_r = np.array([int(e.robot) for e in events], dtype=np.int64)
+    if scenario.strategy == "dtap":  # its own event loop (timers, auctions): kernel_dtap
+        from mrpatrol.sim.compiled.run_dtap import run_dtap
+
+        return _trace(scenario, graph, starts, events, run_dtap(
+            scenario, graph, list(starts), params, fail_t, fail_r,
+            _capacity(graph, scenario.n_agents, scenario.duration, scenario.speed)))
     p = pack(graph, scenario.strategy, params, scenario.n_agents, list(starts),
              duration=float(scenario.duration), seed=int(scenario.seed), speed=float(scenario.speed),
              loss=float(scenario.loss), loss_mode=scenario.loss_mode, comm_range=scenario.comm_range,
@@ -41,6 +47,12 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
               net.get("neurons", zeros2), net.get("f1", zeros2), net.get("f2", zeros2),
               net.get("ecc", np.zeros(0)), net.get("den", np.zeros(0)), net.get("factors", np.zeros(0)),
               fail_t, fail_r, _capacity(graph, scenario.n_agents, scenario.duration, scenario.speed))
+    return _trace(scenario, graph, starts, events, out)
+
+
+def _trace(scenario: Any, graph: PatrolGraph, starts: list[int], events: Sequence[Any],
+           out: tuple[np.ndarray, ...]) -> Trace:
+    """The Trace of a kernel's output arrays."""
     vt, va, vv, vg, la, ls, le, lf, lt, sent, delivered, lost = out
     return Trace(graph=graph, n_agents=scenario.n_agents, duration=float(scenario.duration),
                  starts=np.asarray(starts, np.int32), visit_time=vt, visit_agent=va, visit_vertex=vv,

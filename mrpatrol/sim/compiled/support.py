@@ -24,6 +24,7 @@ SUPPORTED = {
     "sebs": "mrpatrol.strategies.sebs.SEBS",
     "mns": "mrpatrol.strategies.mns.MNS",
     "suns": "mrpatrol.strategies.suns.SUNS",
+    "dtap": "mrpatrol.strategies.dtap.DTAP",
 }
 #: Scenario fields the compiled engine implements (any other must be at its default)
 HANDLED_FIELDS = frozenset({
@@ -39,6 +40,8 @@ COMPILED_PARAMS = {
     "suns": frozenset({"weights", "distance_norm", "long_range", "intention_penalty", "intent_ttl"}),
     "mns": frozenset({"weights", "distance_norm", "long_range", "intention_penalty", "intent_ttl",
                       "activation"}),
+    "dtap": frozenset({"timeout", "theta_idleness", "theta_hop", "hist", "ties", "initial_idleness",
+                       "cost_unit", "quantise", "learn_passes", "silence_timeout"}),
 }
 #: parameter values the kernel does not implement
 UNCOMPILED_VALUES = {("suns", "long_range"): ("never",), ("mns", "long_range"): ("never",)}
@@ -82,6 +85,8 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
         return f"more than {MAX_AGENTS} robots"
     if name in ("mns", "suns"):
         return _neural_reason(scenario, graph, params)
+    if name == "dtap":
+        return _dtap_reason(graph)
     return None
 
 
@@ -93,6 +98,17 @@ def _params_reason(name: str, p: Any) -> str | None:
             return f"strategy parameter {f}={value!r} is not compiled"
         if value in UNCOMPILED_VALUES.get((name, f), ()):
             return f"strategy parameter {f}={value!r} is not compiled"
+    return None
+
+
+def _dtap_reason(graph: PatrolGraph) -> str | None:
+    """DTAP (:mod:`.kernel_dtap`) reads dense cost and hop tables of a connected map."""
+    from mrpatrol.strategies.open_world import is_cut
+
+    if not graph.paths.dense:
+        return "DTAP on a graph above the dense-matrix limit is not compiled"
+    if is_cut(graph):
+        return "DTAP on a disconnected graph is not compiled"
     return None
 
 

@@ -119,10 +119,10 @@ def test_compiled_dtap_gives_the_golden_digests(key: str) -> None:
 
 # ----------------------------------------------------------------- pieces and coverage
 def test_pairwise_sum_is_numpys_sum() -> None:
-    from mrpatrol.sim.compiled.decide_dtap import PW_MAX, pairwise_sum
+    from mrpatrol.sim.compiled.decide_dtap import pairwise_sum
 
     rng = np.random.default_rng(7)
-    for n in [*range(0, 300), 464, 465, 911, 913, 1807, 1809, 2048, PW_MAX]:
+    for n in [*range(0, 300), 464, 465, 911, 913, 1807, 1809, 2048, 5000, 100_003]:
         x = rng.standard_normal(n + 3) * 10.0 ** rng.uniform(-3, 6, n + 3)
         got, want = pairwise_sum(x, 3, n), x[3:].sum()
         assert got == want, f"pairwise_sum of {n} values: {got!r} != numpy's {want!r}"

@@ -9,7 +9,8 @@ event order, bus, motion and the supported strategies' arithmetic exactly
 "Compiled fast path".
 
 Modules: :mod:`.support` (what is covered), :mod:`.pack` (arrays from the graph, team and
-strategy), :mod:`.kernel` (the event loop), :mod:`.decide` (the strategies), :mod:`.heap`,
+strategy), :mod:`.kernel` (the event loop), :mod:`.decide` (the strategies), DTAP's own
+loop (:mod:`.kernel_dtap`, :mod:`.decide_dtap`, :mod:`.run_dtap`), :mod:`.heap`,
 :mod:`.rng` (MT19937 and PCG64), :mod:`.dijkstra`, :mod:`.cachedir`, :mod:`.runner`.
 """
 

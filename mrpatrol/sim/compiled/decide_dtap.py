@@ -72,67 +72,44 @@ def _pw_block(x, lo, n):
     return res
 
 
-# numpy splits a longer run in two halves of a multiple of 8 and the rest; a run of at most
-# 2·(B − 8) elements splits into halves of at most B. One function per level (no recursion:
-# numba's cache does not load recursive functions reliably), up to PW_MAX elements.
-@njit(cache=True, nogil=True)
-def _pw1(x, lo, n):
-    if n <= PW_BLOCK:
-        return _pw_block(x, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pw_block(x, lo, n2) + _pw_block(x, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _pw2(x, lo, n):
-    if n <= 240:
-        return _pw1(x, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pw1(x, lo, n2) + _pw1(x, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _pw3(x, lo, n):
-    if n <= 464:
-        return _pw2(x, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pw2(x, lo, n2) + _pw2(x, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _pw4(x, lo, n):
-    if n <= 912:
-        return _pw3(x, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pw3(x, lo, n2) + _pw3(x, lo + n2, n - n2)
-
-
-@njit(cache=True, nogil=True)
-def _pw5(x, lo, n):
-    if n <= 1808:
-        return _pw4(x, lo, n)
-    n2 = n // 2
-    n2 -= n2 % 8
-    return _pw4(x, lo, n2) + _pw4(x, lo + n2, n - n2)
-
-
-#: the longest run :func:`pairwise_sum` adds (the dense-matrix limit is 2,048 vertices)
-PW_MAX = 3600
+#: the longest run :func:`pairwise_sum` adds (far above the dense-matrix limit of 2,048)
+PW_MAX = 1 << 20
 
 
 @njit(cache=True, nogil=True)
 def pairwise_sum(x, lo, n):
-    """``x[lo:lo+n].sum()`` as numpy adds float64 (8 accumulators, blocks of 128, halves),
-    for n ≤ :data:`PW_MAX`."""
+    """``x[lo:lo+n].sum()`` as numpy adds float64: runs of at most 128 in one pass of 8
+    accumulators, longer ones split into a first part of a multiple of 8 (about half) and
+    the rest, the two sums added. Iterative (numba's cache does not load recursive
+    functions reliably): a post-order walk with a stack of parts and one of sums."""
+    if n <= PW_BLOCK:
+        return _pw_block(x, lo, n)
     if n > PW_MAX:
         raise ValueError("pairwise_sum: run longer than PW_MAX")
-    if n <= 1808:
-        return _pw4(x, lo, n)
-    return _pw5(x, lo, n)
+    plo = np.empty(64, dtype=np.int64)
+    pn = np.empty(64, dtype=np.int64)
+    pdone = np.zeros(64, dtype=np.bool_)
+    sums = np.empty(64)
+    top, ns = 0, 0
+    plo[0], pn[0], pdone[0] = lo, n, False
+    top = 1
+    while top > 0:
+        top -= 1
+        a, m, done = plo[top], pn[top], pdone[top]
+        if m <= PW_BLOCK:
+            sums[ns] = _pw_block(x, a, m)
+            ns += 1
+        elif done:  # both halves summed: add them
+            ns -= 1
+            sums[ns - 1] = sums[ns - 1] + sums[ns]
+        else:
+            m2 = m // 2
+            m2 -= m2 % 8
+            pdone[top] = True
+            plo[top + 1], pn[top + 1], pdone[top + 1] = a + m2, m - m2, False  # the rest, second
+            plo[top + 2], pn[top + 2], pdone[top + 2] = a, m2, False  # the first part, first
+            top += 3
+    return sums[0]
 
 
 @njit(cache=True, nogil=True)
@@ -168,25 +145,9 @@ def recompute_center(ri, tasks, costs, held, cand, buf, a):
 
 
 @njit(cache=True, nogil=True)
-def refresh_tasks(ri, bhold, tasks, dflag, dlist, costs, held, cand, buf, a):
-    """``DTAP.refresh_tasks``: tasks[v] = (a holds v) for the dirty v; a new centre if any changed."""
-    changed = False
-    for i in range(ri[a, R_DCOUNT]):
-        v = dlist[a, i]
-        dflag[a, v] = False
-        mine = bhold[a, v] == a
-        if tasks[a, v] != mine:
-            tasks[a, v] = mine
-            ri[a, R_NTASKS] += 1 if mine else -1
-            changed = True
-    ri[a, R_DCOUNT] = 0
-    if changed:
-        recompute_center(ri, tasks, costs, held, cand, buf, a)
-
-
-@njit(cache=True, nogil=True)
 def encode(last, a, t, quantise, pool, slot):
-    """``SharedIdleness.encode(t)`` into ``pool[slot]``: seconds, as Int16 tenths or exact."""
+    """``SharedIdleness.encode(t)`` into row ``slot`` of the flat ``pool``: seconds, as
+    Int16 tenths or exact."""
     n = last.shape[1]
     for w in range(n):
         g = t - last[a, w]
@@ -195,7 +156,7 @@ def encode(last, a, t, quantise, pool, slot):
             if q > INT16_MAX:
                 q = float(INT16_OVERFLOW)
             g = 0.1 * q
-        pool[slot, w] = g
+        pool[slot * n + w] = g
 
 
 @njit(cache=True, nogil=True)

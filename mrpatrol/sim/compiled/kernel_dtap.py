@@ -37,21 +37,6 @@ OP_DONE, OP_FIRST, OP_DUE, OP_AFTER = range(4)
 
 
 @njit(cache=True, nogil=True)
-def _grow_pool(pool, pref, pfree, npfree):
-    """Twice the idleness-vector rows; the new ones on the free stack."""
-    m, n = pool.shape
-    p2 = np.empty((2 * m, n))
-    p2[:m] = pool
-    r2 = np.zeros(2 * m, dtype=np.int64)
-    r2[:m] = pref
-    f2 = np.empty(2 * m, dtype=np.int64)
-    f2[:npfree] = pfree[:npfree]
-    for i in range(m):
-        f2[npfree + i] = 2 * m - 1 - i
-    return p2, r2, f2, npfree + m
-
-
-@njit(cache=True, nogil=True)
 def run_dtap(indptr, indices, lengths, positions, nhop, costs, hops, hop_term,
              starts, mt, fpar, ipar, fail_t, fail_r, cap):
     """Run one DTAP scenario; returns the visit, leg and message-count arrays of its Trace."""
@@ -87,10 +72,13 @@ def run_dtap(indptr, indices, lengths, positions, nhop, costs, hops, hop_term,
     qi = np.empty((qcap, 4), dtype=np.int64)
     qf = np.empty(qcap)
     # idleness vectors: rows of ``pool``, refcounted by pending deliveries
-    pool = np.empty((4, n))
-    pref = np.zeros(4, dtype=np.int64)
-    pfree = np.array([3, 2, 1, 0], dtype=np.int64)
-    npfree = 4
+    pcap = 4
+    pool = np.empty(pcap * n)
+    pref = np.zeros(pcap, dtype=np.int64)
+    pfree = np.empty(pcap, dtype=np.int64)  # the free rows, a stack
+    for j in range(pcap):
+        pfree[j] = pcap - 1 - j
+    npfree = pcap
     # ---- the engine's state
     goal = starts.copy()
     leg = np.zeros((k, 6))
@@ -220,8 +208,18 @@ def run_dtap(indptr, indices, lengths, positions, nhop, costs, hops, hop_term,
                 if ri[a, D.R_AUC] and t >= rf[a, D.F_DEADLINE]:
                     w, o = ri[a, D.R_VERTEX], ri[a, D.R_ORIGIN]
                     if bhold[a, w] == a:
-                        if ri[a, D.R_DCOUNT] > 0:
-                            D.refresh_tasks(ri, bhold, tasks, dflag, dlist, costs, held, cand, buf, a)
+                        changed = False  # DTAP.refresh_tasks
+                        for j in range(ri[a, D.R_DCOUNT]):
+                            x_v = dlist[a, j]
+                            dflag[a, x_v] = False
+                            mine_w = bhold[a, x_v] == a
+                            if tasks[a, x_v] != mine_w:
+                                tasks[a, x_v] = mine_w
+                                ri[a, D.R_NTASKS] += 1 if mine_w else -1
+                                changed = True
+                        ri[a, D.R_DCOUNT] = 0
+                        if changed:
+                            D.recompute_center(ri, tasks, costs, held, cand, buf, a)
                         won = True
                     else:  # DTAP.greedy: adjacent, claimed by nobody at 0, idler than usual
                         won = hops[o, w] <= 1 and bval[a, w] != 0 and D.idler_than_usual(last, g, a, w, t)
@@ -243,8 +241,15 @@ def run_dtap(indptr, indices, lengths, positions, nhop, costs, hops, hop_term,
                         last[a, ri[a, D.R_NEXT]] = t  # claim it
                     ri[a, D.R_STARTED] = 1
                     if not solo:  # broadcast the idleness vector
-                        if npfree == 0:
-                            pool, pref, pfree, npfree = _grow_pool(pool, pref, pfree, npfree)
+                        if npfree == 0:  # every row in flight: twice the rows, the new ones free
+                            pool = _grow_f(pool, pcap * n)
+                            pref = _grow_f(pref, pcap)
+                            pfree = _grow_f(pfree, pcap)
+                            for j in range(pcap):
+                                pref[pcap + j] = 0
+                                pfree[j] = 2 * pcap - 1 - j
+                            npfree = pcap
+                            pcap *= 2
                         npfree -= 1
                         slot = pfree[npfree]
                         D.encode(last, a, t, quantise, pool, slot)
@@ -321,7 +326,7 @@ def run_dtap(indptr, indices, lengths, positions, nhop, costs, hops, hop_term,
                     hhas[r, s] = True
                     if kind == D.K_IDL:  # SharedIdleness.receive: last = max(last, t - seconds)
                         for w in range(n):
-                            x, y = last[r, w], t - pool[slot, w]
+                            x, y = last[r, w], t - pool[slot * n + w]
                             last[r, w] = x if x >= y else y
                         continue
                     # DTAP.update_bid (BID) / answer_request (TR), written out: the hot path

@@ -3,8 +3,9 @@
 Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS, DTAP (its own
 loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit) and random walk with any of
 their parameters (except SUNS's long-range single-robot step, whose vectorised numpy
-inference goes through BLAS, and MNS's on graphs above the dense-matrix limit); loss per recipient or per message, range and delay; robots failing (``fail`` and
-``attrition`` events without ``announce``). Everything else — a strategy registered by a
+inference goes through BLAS, and MNS's on graphs above the dense-matrix limit); loss per
+recipient or per message, range and delay; robots failing (``fail`` and ``attrition``
+events without ``announce``). Everything else — a strategy registered by a
 third party or replaced under a built-in name, speed noise, other events and sign-offs,
 any Scenario field this module does not know set away from its default
 (options added after it) — runs on the Python engine.

@@ -16,12 +16,18 @@ import numpy as np
 from numba import njit
 
 from mrpatrol.sim.compiled import decide as D
+from mrpatrol.sim.compiled import decide_cbls as DC
 from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, make_key, pop, push
 from mrpatrol.sim.compiled.pack import (
+    CBLS,
     CR,
     F_BOUND,
     F_C0,
     F_C1,
+    F_CB_H0,
+    F_CB_HMAX,
+    F_CB_HMIN,
+    F_CB_W1,
     F_DELAY,
     F_DURATION,
     F_G1,
@@ -36,6 +42,8 @@ from mrpatrol.sim.compiled.pack import (
     F_SPEED,
     F_TTL,
     I_ACT,
+    I_CB_COUNTS,
+    I_CB_FORK,
     I_HAS_RANGE,
     I_HAS_TTL,
     I_LONG,
@@ -142,8 +150,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     ttl, bound, penalty = fpar[F_TTL], fpar[F_BOUND], fpar[F_PENALTY]
     g1, g2, logk = fpar[F_G1], fpar[F_G2], fpar[F_LOGK]
     c0, c1, slope, ob1, ob2 = fpar[F_C0], fpar[F_C1], fpar[F_SLOPE], fpar[F_OB1], fpar[F_OB2]
-    neural = code >= MNS  # MNS or SUNS
-    messaging = neural or code == SEBS
+    neural = MNS <= code <= SUNS  # MNS or SUNS
+    cbls = code == CBLS
+    messaging = neural or code == SEBS or cbls
     is_suns = code == SUNS
     ideal = loss == 0.0 and not has_range and delay == 0.0
 
@@ -176,6 +185,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
         if indptr[v + 1] - indptr[v] > maxdeg:
             maxdeg = indptr[v + 1] - indptr[v]
     scores = np.empty(maxdeg)
+    # CBLS's statistics, weights and last decision (decide_cbls.make_state)
+    fork, counts_reward = ipar[I_CB_FORK] != 0, ipar[I_CB_COUNTS] != 0
+    w1, h_min, h_max = fpar[F_CB_W1], fpar[F_CB_HMIN], fpar[F_CB_HMAX]
+    ccount, cavg, ch, cdec, cfs, cbuf = DC.make_state(k if cbls else 0, n, len(indices), maxdeg,
+                                                      fpar[F_CB_H0])
     rbuf = np.empty(k, dtype=np.int64)
     alive = np.ones(k, dtype=np.bool_)
     ndead = 0
@@ -230,6 +244,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             v0 = starts[a]
             last[a, v0] = last[a, v0] if last[a, v0] >= START_BIAS else START_BIAS
             amin[a] = -1
+        elif cbls:  # CBLS.on_start
+            last[a, starts[a]] = START_BIAS
+            ccount[a, starts[a]] = 1
     n_events = -1  # the start counts as a pass through the loop below with a = -1
     t = 0.0
     a = -1
@@ -266,8 +283,12 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if (key >> 61) == DELIVER:
                 s = msg[payload, 0]
                 delivered[s] += 1
-                D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
-                               msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
+                if cbls:
+                    DC.deliver_one(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl, a, s,
+                                   msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
+                else:
+                    D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
+                                   msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
                 continue
             v = payload
             arriving_goal = v == goal[a]
@@ -277,7 +298,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             nv += 1
         # ------------------------------------------------ the robot's callback
         if not arriving_goal:  # on_pass
-            if beliefs:
+            if cbls:
+                DC.visit(last, ccount, cavg, cfs, fork, a, v, t)
+            elif beliefs:
                 D.visit(last, amin, link, lru, a, v, t)
         else:  # on_arrival
             send = False
@@ -293,6 +316,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 nxt = D.sebs_decide(last, cnt, pcg, a, v, t, indptr, indices, den, g1, g2, logk,
                                     factors, scores)
                 send = True
+            elif cbls:
+                nxt = DC.on_arrival(last, ccount, cavg, ch, cdec, cfs, cbuf, intent, cnt, deliv, sarc,
+                                    next_check, lengths, ttl, bound, speed, has_ttl, fork, counts_reward,
+                                    w1, h_min, h_max, a, v, t, indptr, indices, den)
+                send = nxt != v
             else:
                 D.visit(last, amin, link, lru, a, v, t)
                 if norm_current:
@@ -328,8 +356,12 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 lost[a] += ndead  # failed robots: never receivers, counted as lost
                 if ideal:
                     delivered[a] += nr
-                    D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v,
-                                  nxt, arc, t)
+                    if cbls:
+                        DC.deliver_all(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf,
+                                       nr, a, v, nxt, arc, t)
+                    else:
+                        D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a,
+                                      v, nxt, arc, t)
                 else:
                     if has_range:
                         sx, sy = _position(leg, a, t)
@@ -357,8 +389,12 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         lost[a] += n0 - nr
                     if delay == 0.0:
                         delivered[a] += nr
-                        D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr,
-                                      a, v, nxt, arc, t)
+                        if cbls:
+                            DC.deliver_all(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl,
+                                           rbuf, nr, a, v, nxt, arc, t)
+                        else:
+                            D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf,
+                                          nr, a, v, nxt, arc, t)
                     elif nr > 0:
                         if nm == mcap:
                             msg2 = np.empty((2 * mcap, 4), dtype=np.int64)

@@ -23,7 +23,8 @@ from mrpatrol.sim.compiled.rng import mt_state, pcg_state
 
 #: strategy codes of the kernel
 RANDOM, CR, SEBS, MNS, SUNS = 0, 1, 2, 3, 4
-CODES = {"random": RANDOM, "cr": CR, "sebs": SEBS, "mns": MNS, "suns": SUNS}
+CBLS = 5
+CODES = {"random": RANDOM, "cr": CR, "sebs": SEBS, "mns": MNS, "suns": SUNS, "cbls": CBLS}
 #: MNS activations: the unrolled three-neuron C++ form, the C++ loop, Flux's max(αz, z)
 ACT_CPP3, ACT_CPP, ACT_JULIA = 0, 1, 2
 #: long-range modes of the neural strategies: never, always (one robot), when nobody heard
@@ -145,9 +146,11 @@ def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.nda
 # indices into fpar / ipar
 F_SPEED, F_DURATION, F_LOSS, F_RANGE2, F_DELAY, F_PENALTY, F_TTL, F_BOUND, F_G1, F_G2, \
     F_LOGK, F_C0, F_C1, F_SLOPE, F_OB1, F_OB2 = range(16)
-N_F = 16
 I_PER_MESSAGE, I_HAS_RANGE, I_HAS_TTL, I_NORM_CURRENT, I_LONG, I_ACT = range(6)
-N_I = 6
+# CBLS: lookahead_weight, h_init, h_min, h_max; averages == "fork", reward == "counts"
+F_CB_W1, F_CB_H0, F_CB_HMIN, F_CB_HMAX = range(16, 20)
+I_CB_FORK, I_CB_COUNTS = range(6, 8)
+N_F, N_I = 20, 8
 
 
 def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: list[int],
@@ -165,7 +168,7 @@ def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: 
     need_dense = False
     if code in (MNS, SUNS):
         net, need_dense = _neural(graph, strategy, params, n_agents, fpar, ipar)
-    if code in (MNS, SUNS, SEBS):
+    if code in (MNS, SUNS, SEBS, CBLS):
         ttl = params.intent_ttl
         ipar[I_HAS_TTL] = ttl is not None
         if ttl is not None:
@@ -174,6 +177,8 @@ def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: 
     g = graph_arrays(graph, code, need_dense)
     if code == SEBS:
         net = _sebs(graph, params, n_agents, fpar)
+    if code == CBLS:
+        net = _cbls(graph, params, fpar, ipar)
     if code in (MNS, SUNS):
         which = np.arange(graph.n_vertices) if ipar[I_NORM_CURRENT] else np.asarray(starts)
         ecc = eccentricities(graph, np.unique(which))
@@ -228,3 +233,15 @@ def _sebs(graph: PatrolGraph, params: Any, n_agents: int, fpar: np.ndarray) -> d
     return {"den": den, "factors": np.asarray(intention_factors(n_agents), dtype=np.float64)}
 
 
+def _cbls(graph: PatrolGraph, params: Any, fpar: np.ndarray, ipar: np.ndarray) -> dict[str, np.ndarray]:
+    """CBLS's constants, and its tie-break costs (``arc_costs(graph, "ps")``, CSR order) in
+    ``den``, the kernel's per-arc strategy array."""
+    from mrpatrol.strategies.costs import arc_costs
+
+    fpar[F_CB_W1], fpar[F_CB_H0] = float(params.lookahead_weight), float(params.h_init)
+    fpar[F_CB_HMIN], fpar[F_CB_HMAX] = float(params.h_min), float(params.h_max)
+    ipar[I_CB_FORK] = params.averages == "fork"
+    ipar[I_CB_COUNTS] = params.reward == "counts"
+    costs = np.fromiter((c for row in arc_costs(graph, "ps") for c in row), dtype=np.float64,
+                        count=len(graph.indices))
+    return {"den": costs}

@@ -1,6 +1,6 @@
 """Which scenarios the compiled engine runs, and why not the others (one line each).
 
-Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS and random
+Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS, CBLS and random
 walk with any of their parameters (except SUNS's long-range single-robot step, whose
 vectorised numpy inference goes through BLAS, and MNS's on graphs above the dense-matrix
 limit); loss per recipient or per message, range and delay; robots failing (``fail`` and
@@ -24,6 +24,7 @@ SUPPORTED = {
     "sebs": "mrpatrol.strategies.sebs.SEBS",
     "mns": "mrpatrol.strategies.mns.MNS",
     "suns": "mrpatrol.strategies.suns.SUNS",
+    "cbls": "mrpatrol.strategies.cbls.CBLS",
 }
 #: Scenario fields the compiled engine implements (any other must be at its default)
 HANDLED_FIELDS = frozenset({
@@ -39,6 +40,7 @@ COMPILED_PARAMS = {
     "suns": frozenset({"weights", "distance_norm", "long_range", "intention_penalty", "intent_ttl"}),
     "mns": frozenset({"weights", "distance_norm", "long_range", "intention_penalty", "intent_ttl",
                       "activation"}),
+    "cbls": frozenset({"lookahead_weight", "h_init", "h_min", "h_max", "averages", "reward", "intent_ttl"}),
 }
 #: parameter values the kernel does not implement
 UNCOMPILED_VALUES = {("suns", "long_range"): ("never",), ("mns", "long_range"): ("never",)}

@@ -1,0 +1,337 @@
+"""CBLS (:mod:`mrpatrol.strategies.cbls`) as compiled functions, for the kernel.
+
+Operation for operation the Python strategy (same float expressions in the same order,
+no fast-math): the visit statistics ``L, n, A`` and the current average ``C`` of
+``CBLS.visit`` / ``current_average`` (both ``averages`` forms), ``read_inbox``'s
+update per delivered ``intent(reached, next)`` (its visit statistics inlined, then the
+intention slot and expiry time as :func:`.decide.apply_intent`), ``decide`` (free
+candidates, look-ahead prior, posterior, cheapest-edge tie-break, normalised entropy) and
+``learn`` (both ``reward`` rules). Python's builtin ``sum`` of a list of floats is
+:func:`py_sum`: a plain left-to-right sum up to Python 3.11, Neumaier's compensated sum
+from 3.12 (CPython's ``builtin_sum_impl``); numba caches per Python version, so the
+compiled choice follows the interpreter. ``math.log2`` is the same libm ``log2`` in both.
+
+Per-robot state (rows = robots; :func:`make_state`): ``count``, ``avg`` (n per robot),
+``h`` (one weight per arc, CSR order = ``graph.adjacency`` order), ``dec`` (the last
+decision: ``[c, |K| or -1 before the first, K...]``, candidate indices into c's
+adjacency) and ``fs`` (``[t_event, Σh, H_norm]``; ``t_event`` NaN stands for None, before
+the first visit event). The last-visit times ``L`` are the kernel's ``last`` rows.
+Vertex priorities never reach the compiled engine (``simulate`` runs them on Python),
+so ``weight_scale`` is None here.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+from numba import njit
+
+from mrpatrol.sim.compiled import decide as D
+
+#: columns of the per-robot float state ``fs``
+TE, HSUM, HNORM = 0, 1, 2
+#: Python's builtin ``sum`` of floats is compensated from 3.12 on (frozen at compile time)
+COMPENSATED_SUM = sys.version_info >= (3, 12)
+#: ``count_signs``' tolerance on degree-normalised visit counts
+COUNT_TOL = 0.001
+
+
+@njit(cache=True, nogil=True)
+def make_state(k, n, narcs, maxdeg, h_init):
+    """Fresh state for ``k`` robots (``CBLS.__init__``)."""
+    count = np.zeros((k, n), dtype=np.int64)
+    avg = np.zeros((k, n))
+    h = np.full((k, narcs), h_init)
+    dec = np.full((k, maxdeg + 2), -1, dtype=np.int64)
+    fs = np.empty((k, 3))
+    for a in range(k):
+        fs[a, TE] = np.nan
+        fs[a, HSUM] = h_init * narcs
+        fs[a, HNORM] = 1.0  # the "previous H" of a first decision with one candidate
+    buf = np.empty((3, maxdeg))
+    return count, avg, h, dec, fs, buf
+
+
+@njit(cache=True, nogil=True, inline="always")
+def plain_sum(x, m):
+    """``sum(x[:m])`` as CPython ≤ 3.11 computes it: 0 + x0 + x1 + … left to right."""
+    acc = 0.0
+    for i in range(m):
+        acc += x[i]
+    return acc
+
+
+@njit(cache=True, nogil=True, inline="always")
+def neumaier_sum(x, m):
+    """``sum(x[:m])`` as CPython ≥ 3.12 computes it (``builtin_sum_impl``'s float path)."""
+    acc = 0.0
+    c = 0.0
+    for i in range(m):
+        v = x[i]
+        t = acc + v
+        if abs(acc) >= abs(v):
+            c += (acc - t) + v
+        else:
+            c += (v - t) + acc
+        acc = t
+    if c != 0.0 and math.isfinite(c):
+        acc += c
+    return acc
+
+
+@njit(cache=True, nogil=True, inline="always")
+def py_sum(x, m):
+    """The running interpreter's builtin ``sum`` of the floats ``x[:m]`` (start 0)."""
+    if COMPENSATED_SUM:
+        return neumaier_sum(x, m)
+    return plain_sum(x, m)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def current_average(last, count, avg, fs, fork, a, u):
+    """``CBLS.current_average``: C(u) as of robot ``a``'s latest event."""
+    te = fs[a, TE]
+    if math.isnan(te):
+        return 0.0
+    idle = te - last[a, u]
+    if fork:
+        an = avg[a, u] * count[a, u]
+        den = 2.0 * an + idle
+        return (an + 0.5 * idle * idle) / den if den != 0.0 else 0.0
+    return (avg[a, u] * count[a, u] + idle) / (count[a, u] + 1)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _record(last, count, avg, fs, fork, a, v, t):
+    """A visit of ``v`` at ``t`` (own or reported) in robot ``a``'s statistics."""
+    te = fs[a, TE]
+    stale = 0.0 if math.isnan(te) else te - last[a, v]
+    k = count[a, v]
+    count[a, v] = k + 1
+    if fork:
+        ak = avg[a, v] * k
+        den = 2.0 * ak + stale
+        avg[a, v] = (ak + 0.5 * stale * stale) / den if den != 0.0 else 0.0
+    else:
+        avg[a, v] = (avg[a, v] * k + stale) / (k + 1)
+    last[a, v] = t
+    fs[a, TE] = t
+
+
+@njit(cache=True, nogil=True)
+def visit(last, count, avg, fs, fork, a, v, t):
+    """``CBLS.visit`` (also ``on_pass``)."""
+    _record(last, count, avg, fs, fork, a, v, t)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def apply_intent(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t):
+    """``CBLS.read_inbox`` for one ``intent(reached, nxt)`` from ``s`` delivered to ``r`` at ``t``."""
+    _record(last, count, avg, fs, fork, r, reached, t)
+    old = intent[r, s]
+    if old != nxt:
+        if old >= 0:
+            cnt[r, old] -= 1
+        intent[r, s] = nxt
+        cnt[r, nxt] += 1
+    if has_ttl:
+        deliv[r, s] = t
+        sarc[r, s] = arc
+
+
+@njit(cache=True, nogil=True)
+def deliver_one(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t):
+    """:func:`apply_intent` as a call (a delayed delivery)."""
+    apply_intent(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t)
+
+
+@njit(cache=True, nogil=True)
+def deliver_all(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, s, reached, nxt,
+                arc, t):
+    """:func:`apply_intent` for the receivers ``rbuf[:nr]`` in order."""
+    for i in range(nr):
+        apply_intent(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf[i], s, reached,
+                     nxt, arc, t)
+
+
+@njit(cache=True, nogil=True)
+def _signs(count, dec, buf, counts_reward, a, lo, nc, indptr, indices):
+    """``idleness_signs`` or ``count_signs`` of the idleness in ``buf[1, :nc]``, into ``buf[2]``."""
+    idle, sg = buf[1], buf[2]
+    for j in range(nc):
+        sg[j] = 0.0
+    if not counts_reward:
+        mx, imin = idle[0], idle[0]
+        for j in range(1, nc):
+            if idle[j] > mx:
+                mx = idle[j]
+            if idle[j] < imin:
+                imin = idle[j]
+        imax = mx if mx > 0.0 else 0.0
+        for j in range(nc):
+            sg[j] = -1.0 if idle[j] == imin else 1.0 if idle[j] == imax else 0.0
+        return
+    norm = buf[0]
+    for j in range(nc):
+        w = indices[lo + dec[a, 2 + j]]
+        norm[j] = count[a, w] / (indptr[w + 1] - indptr[w])
+    nmin, nmax = norm[0], norm[0]
+    for j in range(1, nc):
+        if norm[j] < nmin:
+            nmin = norm[j]
+        if norm[j] > nmax:
+            nmax = norm[j]
+    idx_min, idx_max, n_min, n_max = -1, -1, 0, 0
+    for j in range(nc):
+        if norm[j] <= nmin:
+            idx_min = j
+        if norm[j] >= nmax:
+            idx_max = j
+        if abs(norm[j] - nmin) <= COUNT_TOL:
+            n_min += 1
+        if abs(norm[j] - nmax) <= COUNT_TOL:
+            n_max += 1
+    if n_min == 1:
+        sg[idx_min] = 1.0
+    if n_max == 1:
+        sg[idx_max] = -1.0
+    if n_min > 1:
+        top = 0.0
+        first = True
+        for j in range(nc):
+            if abs(norm[j] - nmin) <= COUNT_TOL:
+                if first or idle[j] > top:
+                    top = idle[j]
+                first = False
+        top = top if top > 0.0 else 0.0
+        for j in range(nc):
+            if abs(norm[j] - nmin) <= COUNT_TOL and idle[j] == top:
+                sg[j] = 1.0
+    if n_max > 1:
+        bottom = 0.0
+        first = True
+        for j in range(nc):
+            if abs(norm[j] - nmax) <= COUNT_TOL:
+                if first or idle[j] < bottom:
+                    bottom = idle[j]
+                first = False
+        for j in range(nc):
+            if abs(norm[j] - nmax) <= COUNT_TOL and idle[j] == bottom:
+                sg[j] = -1.0
+
+
+@njit(cache=True, nogil=True)
+def learn(last, count, h, dec, fs, buf, counts_reward, h_min, h_max, a, t, indptr, indices):
+    """``CBLS.learn``: reward/punish the arcs of robot ``a``'s previous decision."""
+    nc = dec[a, 1]
+    if nc <= 1:
+        return
+    lo = indptr[dec[a, 0]]
+    idle = buf[1]
+    for j in range(nc):
+        idle[j] = t - last[a, indices[lo + dec[a, 2 + j]]]
+    _signs(count, dec, buf, counts_reward, a, lo, nc, indptr, indices)
+    sg = buf[2]
+    step = 1.0 - fs[a, HNORM]
+    for j in range(nc):
+        p = lo + dec[a, 2 + j]
+        old = h[a, p]
+        x = old + sg[j] * step
+        y = x if x > h_min else h_min
+        new = y if y < h_max else h_max
+        if new != old:
+            h[a, p] = new
+            fs[a, HSUM] += new - old
+
+
+@njit(cache=True, nogil=True)
+def decide(last, count, avg, h, dec, fs, buf, cnt, fork, w1, a, c, indptr, indices, costs):
+    """``CBLS.decide`` at ``c`` (degree ≥ 1); records the decision, returns the next vertex."""
+    lo, hi = indptr[c], indptr[c + 1]
+    nc = 0
+    for i in range(hi - lo):
+        if cnt[a, indices[lo + i]] == 0:
+            dec[a, 2 + nc] = i
+            nc += 1
+    all_occupied = nc == 0
+    if all_occupied:
+        for i in range(hi - lo):
+            dec[a, 2 + i] = i
+        nc = hi - lo
+    dec[a, 0] = c
+    dec[a, 1] = nc
+    if nc == 1:  # H_norm stays the previous decision's
+        return indices[lo + dec[a, 2]]
+    pr = buf[0]
+    for j in range(nc):
+        w = indices[lo + dec[a, 2 + j]]
+        second = 0.0
+        if not all_occupied and indptr[w + 1] - indptr[w] > 1:
+            for q in range(indptr[w], indptr[w + 1]):
+                u = indices[q]
+                if cnt[a, u] == 0:
+                    cu = current_average(last, count, avg, fs, fork, a, u)
+                    if cu > second:
+                        second = cu
+        cw = current_average(last, count, avg, fs, fork, a, w)
+        pr[j] = cw if second <= 0.001 else w1 * cw + (1.0 - w1) * second
+    total = py_sum(pr, nc)
+    if total <= 0.001:
+        for j in range(nc):
+            pr[j] = 1.0 / nc
+    else:
+        for j in range(nc):
+            pr[j] = pr[j] / total
+    hs = fs[a, HSUM]
+    for j in range(nc):
+        pr[j] = pr[j] * (h[a, lo + dec[a, 2 + j]] / hs)
+    best = pr[0]
+    for j in range(1, nc):
+        if pr[j] > best:
+            best = pr[j]
+    chosen = -1
+    for j in range(nc):
+        if pr[j] == best:
+            i = dec[a, 2 + j]
+            if chosen < 0 or costs[lo + i] <= costs[lo + chosen]:
+                chosen = i
+    fs[a, HNORM] = normalised_entropy(pr, nc)
+    return indices[lo + chosen]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def normalised_entropy(post, k):
+    """``cbls.normalised_entropy`` of ``post[:k]``."""
+    total = py_sum(post, k)
+    if not total > 0.0:
+        return 1.0
+    hh = 0.0
+    for j in range(k):
+        p = post[j] / total
+        if p > 0.0:
+            hh -= p * math.log2(p)
+    eq = 1.0 / k
+    h_max = -(k * (eq * math.log2(eq)))
+    x = hh / h_max
+    return x if x < 1.0 else 1.0
+
+
+@njit(cache=True, nogil=True)
+def on_arrival(last, count, avg, h, dec, fs, buf, intent, cnt, deliv, sarc, next_check, lengths, ttl,
+               bound, speed, has_ttl, fork, counts_reward, w1, h_min, h_max, a, v, t, indptr, indices,
+               costs):
+    """``CBLS.on_arrival`` after its inbox (applied at delivery): returns the next goal
+    (``v`` itself at a vertex without arcs, which sends nothing)."""
+    if dec[a, 1] >= 0:  # not the first decision
+        _record(last, count, avg, fs, fork, a, v, t)
+        learn(last, count, h, dec, fs, buf, counts_reward, h_min, h_max, a, t, indptr, indices)
+    if has_ttl:
+        D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
+    if indptr[v + 1] == indptr[v]:
+        if dec[a, 1] >= 0:
+            dec[a, 0] = v
+            dec[a, 1] = 0
+        return v
+    return decide(last, count, avg, h, dec, fs, buf, cnt, fork, w1, a, v, indptr, indices, costs)

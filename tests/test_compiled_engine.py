@@ -90,11 +90,20 @@ SEBS = st.fixed_dictionaries({}, optional={
     "gain_units": st.sampled_from(["ps", "ms"]), "edge_min": st.sampled_from([None, 0.0, 5.0]),
     "intent_ttl": st.sampled_from([None, 100.0, 0.3]),
 })
+CBLS = st.fixed_dictionaries({}, optional={
+    "lookahead_weight": st.sampled_from([0.75, 0.0, 1.0, 0.3]), "h_init": st.sampled_from([1.0, 0.7]),
+    "h_min": st.sampled_from([0.5, 0.1]), "h_max": st.sampled_from([2.0, 1.5]),
+    "averages": st.sampled_from(["fork", "upstream"]), "reward": st.sampled_from(["idleness", "counts"]),
+    "intent_ttl": st.sampled_from([None, 100.0, 0.3, 2.0]),
+})
+#: the strategies the compiled engine covers, and one it does not
+COMPILED = ("random", "cr", "sebs", "mns", "suns", "cbls")
+UNCOMPILED = "hpcc"
 
 
 @st.composite
-def scenarios(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
-    strategy = draw(st.sampled_from(["random", "cr", "sebs", "mns", "suns"]))
+def scenarios(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = COMPILED) -> dict[str, Any]:
+    strategy = draw(st.sampled_from(strategies))
     kw: dict[str, Any] = {"strategy": strategy, "map": draw(st.sampled_from(maps)),
                           "map_seed": draw(st.integers(0, 5)),
                           "n_agents": draw(st.integers(1, 6)), "seed": draw(st.integers(0, 2**31)),
@@ -114,6 +123,8 @@ def scenarios(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
             kw["long_range"] = "single_agent"   # SUNS's long-range step is not compiled
     elif strategy == "sebs":
         kw.update(draw(SEBS))
+    elif strategy == "cbls":
+        kw.update(draw(CBLS))
     fails = draw(st.lists(st.tuples(st.integers(0, 5), st.sampled_from([0.0, 0.5, 37.0, 100.25, 119.0])),
                           max_size=3, unique_by=lambda x: x[0]))
     kw["events"] = [{"kind": "fail", "at": at, "robot": r} for r, at in fails]
@@ -156,7 +167,7 @@ def test_large_graph_uses_the_bounded_searches() -> None:
     got = eccentricities(g, some)
     want = [g.paths.eccentricity(int(v)) for v in some]
     assert got.tolist() == want, f"compiled eccentricities {got.tolist()} != csgraph's {want}"
-    for strategy in ("mns", "suns", "sebs", "cr"):
+    for strategy in ("mns", "suns", "sebs", "cr", "cbls"):
         extra = {"weights": str(need(WEIGHTS))} if strategy in ("mns", "suns") else {}
         py, co = run_both(g, strategy=strategy, n_agents=5, duration=150.0, seed=4, delay=0.5, **extra)
         assert_same_trace(py.trace, co.trace, f"{strategy} on a 2,300-vertex graph")
@@ -186,7 +197,7 @@ def test_robots_passing_vertices_on_detours() -> None:
 def _golden_cases() -> list[str]:
     from tests.test_engine_golden import GOLDEN
 
-    return sorted(k for k in GOLDEN if k.split("/")[0] in ("random", "cr", "sebs", "mns", "suns"))
+    return sorted(k for k in GOLDEN if k.split("/")[0] in COMPILED)
 
 
 @pytest.mark.parametrize("key", _golden_cases())
@@ -211,13 +222,14 @@ def test_compiled_gives_the_golden_digests(key: str) -> None:
 # ----------------------------------------------------------------- selection and fallback
 def test_auto_falls_back_silently_and_compiled_names_why() -> None:
     g = generators.grid(3, 3, 5.0)
-    auto = mrpatrol.simulate(g, strategy="cbls", n_agents=2, duration=300.0)
-    py = mrpatrol.simulate(g, strategy="cbls", n_agents=2, duration=300.0, engine="python")
-    assert trace_digest(auto.trace) == trace_digest(py.trace), "auto must fall back to Python for cbls"
+    auto = mrpatrol.simulate(g, strategy=UNCOMPILED, n_agents=2, duration=300.0)
+    py = mrpatrol.simulate(g, strategy=UNCOMPILED, n_agents=2, duration=300.0, engine="python")
+    same = trace_digest(auto.trace) == trace_digest(py.trace)
+    assert same, f"auto must fall back to Python for {UNCOMPILED}"
     with pytest.raises(ConfigError) as exc:
-        mrpatrol.simulate(g, strategy="cbls", n_agents=2, duration=300.0, engine="compiled")
+        mrpatrol.simulate(g, strategy=UNCOMPILED, n_agents=2, duration=300.0, engine="compiled")
     msg = str(exc.value)
-    assert "\n" not in msg and "cbls" in msg and "not compiled" in msg, f"unhelpful error: {msg!r}"
+    assert "\n" not in msg and UNCOMPILED in msg and "not compiled" in msg, f"unhelpful error: {msg!r}"
 
 
 def test_a_subclass_of_a_compiled_strategy_runs_on_python() -> None:
@@ -272,7 +284,7 @@ def test_cli_engine_flag(tmp_path: Any) -> None:
 
     from mrpatrol.cli import app
 
-    bad = CliRunner().invoke(app, ["run", "--map", "grid:3x3:5", "--strategy", "cbls", "--agents", "2",
+    bad = CliRunner().invoke(app, ["run", "--map", "grid:3x3:5", "--strategy", UNCOMPILED, "--agents", "2",
                                    "--duration", "60", "--engine", "compiled"])
     assert bad.exit_code == 2, bad.output
     assert bad.output.startswith("error: engine 'compiled' cannot run this scenario"), bad.output

@@ -5,13 +5,13 @@
    (dense graph), then a graph above the dense-matrix limit (bounded searches) — and
    prints the seconds each first call took (compilation, once per install).
 2. Warm cache, fresh process: the 6 h · 12-robot DIAG_floor1 run (start set
-   DIAG_floor1_12_0, published weights) of MNS and SUNS *including* the 1 s idleness
+   DIAG_floor1_12_0, published weights) of MNS, SUNS and CBLS *including* the 1 s idleness
    matrix: the process's import of mrpatrol and of the compiled path (numba), its first
    run (loading the cached machine code) and the median of later runs in the same
    process; wall and CPU seconds. Goals: MNS ≤ 0.07 s, SUNS ≤ 0.15 s. The Python engine's
    time in the same process is printed for comparison.
-3. paper-main through the sweep runner (local process pool, engine auto: SEBS, SUNS and
-   MNS compiled except SUNS with one robot; DTAP and CBLS always on Python), into a
+3. paper-main through the sweep runner (local process pool, engine auto: SEBS, CBLS, SUNS
+   and MNS compiled except SUNS with one robot; DTAP on Python), into a
    temporary directory: wall time, and the sum of per-run seconds by strategy.
 4. 10,000 vertices (random Euclidean, 1.4 edges per vertex, 2–10 m) · 100 robots · 1 h,
    MNS: fresh process, warm cache, wall and peak memory; the Python engine for comparison.
@@ -60,7 +60,9 @@ def _child(args: argparse.Namespace) -> None:
     elif args.child == "diag":
         graph = mrpatrol.load_graph(Path(args.shared) / "maps" / "DIAG_floor1.graph")
         kw = dict(strategy=args.strategy, n_agents=12, duration=21600.0, seed=0,
-                  starts="DIAG_floor1_12_0", weights=weights)
+                  starts="DIAG_floor1_12_0")
+        if args.strategy in ("mns", "suns"):
+            kw["weights"] = weights
         times = []
         for _ in range(args.repeats + 1):
             w, c = time.perf_counter(), time.process_time()
@@ -149,9 +151,10 @@ def main() -> None:
     print("\n2. 6 h · 12 robots · DIAG_floor1, incl. the idleness matrix; fresh process, warm cache")
     print(f"   {'':<5}{'import s':>9}{'1st run s':>10}{'later s':>9}{'later CPU s':>12}{'python s':>9}"
           f"{'speed-up':>9}{'goal':>7}")
-    for strategy in ("mns", "suns"):
+    for strategy in ("mns", "suns", "cbls"):
         r = _measure(args, "diag", "--strategy", strategy)
-        ok = "ok" if r["later_wall"] <= GOALS[strategy] else "MISSED"
+        goal = GOALS.get(strategy)
+        ok = "-" if goal is None else "ok" if r["later_wall"] <= goal else "MISSED"
         print(f"   {strategy:<5}{r['import_wall']:>9.2f}{r['first_wall']:>10.3f}{r['later_wall']:>9.3f}"
               f"{r['later_cpu']:>12.3f}{r['python_wall']:>9.2f}{r['python_wall'] / r['later_wall']:>8.0f}×"
               f"{ok:>7}   ({r['visits']:,} visits; mean idleness {r['mean_idleness'][0]:.4f} = "

@@ -73,6 +73,7 @@ def _plain(xs: list[float]) -> float:
     return acc
 
 
+@settings(deadline=None)  # the first example may compile the replicas
 @given(st.lists(st.floats(-1e12, 1e12, allow_nan=False) | st.sampled_from([1e-17, -0.0, 1.0, 1e16]),
                 min_size=0, max_size=12))
 def test_builtin_sum_replicas(xs: list[float]) -> None:

@@ -3,8 +3,7 @@
 Operation for operation the Python strategy (same float expressions in the same order,
 no fast-math): the visit statistics ``L, n, A`` and the current average ``C`` of
 ``CBLS.visit`` / ``current_average`` (both ``averages`` forms), ``read_inbox``'s
-update per delivered ``intent(reached, next)`` (its visit statistics inlined, then the
-intention slot and expiry time as :func:`.decide.apply_intent`), ``decide`` (free
+update per delivered ``intent(reached, next)`` (:func:`deliver_all`), ``decide`` (free
 candidates, look-ahead prior, posterior, cheapest-edge tie-break, normalised entropy) and
 ``learn`` (both ``reward`` rules). Python's builtin ``sum`` of a list of floats is
 :func:`py_sum`: a plain left-to-right sum up to Python 3.11, Neumaier's compensated sum
@@ -54,7 +53,7 @@ def make_state(k, n, narcs, maxdeg, h_init):
     return count, avg, h, dec, fs, buf
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def plain_sum(x, m):
     """``sum(x[:m])`` as CPython ≤ 3.11 computes it: 0 + x0 + x1 + … left to right."""
     acc = 0.0
@@ -63,7 +62,7 @@ def plain_sum(x, m):
     return acc
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def neumaier_sum(x, m):
     """``sum(x[:m])`` as CPython ≥ 3.12 computes it (``builtin_sum_impl``'s float path)."""
     acc = 0.0
@@ -81,7 +80,7 @@ def neumaier_sum(x, m):
     return acc
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def py_sum(x, m):
     """The running interpreter's builtin ``sum`` of the floats ``x[:m]`` (start 0)."""
     if COMPENSATED_SUM:
@@ -89,7 +88,7 @@ def py_sum(x, m):
     return plain_sum(x, m)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def current_average(last, count, avg, fs, fork, a, u):
     """``CBLS.current_average``: C(u) as of robot ``a``'s latest event."""
     te = fs[a, TE]
@@ -103,9 +102,9 @@ def current_average(last, count, avg, fs, fork, a, u):
     return (avg[a, u] * count[a, u] + idle) / (count[a, u] + 1)
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _record(last, count, avg, fs, fork, a, v, t):
-    """A visit of ``v`` at ``t`` (own or reported) in robot ``a``'s statistics."""
+@njit(cache=True, nogil=True)
+def visit(last, count, avg, fs, fork, a, v, t):
+    """``CBLS.visit``: a visit of ``v`` at ``t`` (own arrival or pass) in robot ``a``'s statistics."""
     te = fs[a, TE]
     stale = 0.0 if math.isnan(te) else te - last[a, v]
     k = count[a, v]
@@ -121,39 +120,35 @@ def _record(last, count, avg, fs, fork, a, v, t):
 
 
 @njit(cache=True, nogil=True)
-def visit(last, count, avg, fs, fork, a, v, t):
-    """``CBLS.visit`` (also ``on_pass``)."""
-    _record(last, count, avg, fs, fork, a, v, t)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def apply_intent(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t):
-    """``CBLS.read_inbox`` for one ``intent(reached, nxt)`` from ``s`` delivered to ``r`` at ``t``."""
-    _record(last, count, avg, fs, fork, r, reached, t)
-    old = intent[r, s]
-    if old != nxt:
-        if old >= 0:
-            cnt[r, old] -= 1
-        intent[r, s] = nxt
-        cnt[r, nxt] += 1
-    if has_ttl:
-        deliv[r, s] = t
-        sarc[r, s] = arc
-
-
-@njit(cache=True, nogil=True)
-def deliver_one(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t):
-    """:func:`apply_intent` as a call (a delayed delivery)."""
-    apply_intent(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, r, s, reached, nxt, arc, t)
-
-
-@njit(cache=True, nogil=True)
 def deliver_all(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, s, reached, nxt,
                 arc, t):
-    """:func:`apply_intent` for the receivers ``rbuf[:nr]`` in order."""
+    """``CBLS.read_inbox`` for one ``intent(reached, nxt)`` from ``s`` delivered at ``t`` to
+    each of the receivers ``rbuf[:nr]`` in order: :func:`visit`'s statistics (written out
+    here: a call per receiver made this loop 1.5× slower), then the intention slot and its
+    expiry time as :func:`.decide.apply_intent`. Keep the two copies in step."""
     for i in range(nr):
-        apply_intent(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf[i], s, reached,
-                     nxt, arc, t)
+        r = rbuf[i]
+        te = fs[r, TE]
+        stale = 0.0 if math.isnan(te) else te - last[r, reached]
+        k = count[r, reached]
+        count[r, reached] = k + 1
+        if fork:
+            ak = avg[r, reached] * k
+            den = 2.0 * ak + stale
+            avg[r, reached] = (ak + 0.5 * stale * stale) / den if den != 0.0 else 0.0
+        else:
+            avg[r, reached] = (avg[r, reached] * k + stale) / (k + 1)
+        last[r, reached] = t
+        fs[r, TE] = t
+        old = intent[r, s]
+        if old != nxt:
+            if old >= 0:
+                cnt[r, old] -= 1
+            intent[r, s] = nxt
+            cnt[r, nxt] += 1
+        if has_ttl:
+            deliv[r, s] = t
+            sarc[r, s] = arc
 
 
 @njit(cache=True, nogil=True)
@@ -301,7 +296,7 @@ def decide(last, count, avg, h, dec, fs, buf, cnt, fork, w1, a, c, indptr, indic
     return indices[lo + chosen]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def normalised_entropy(post, k):
     """``cbls.normalised_entropy`` of ``post[:k]``."""
     total = py_sum(post, k)
@@ -325,7 +320,7 @@ def on_arrival(last, count, avg, h, dec, fs, buf, intent, cnt, deliv, sarc, next
     """``CBLS.on_arrival`` after its inbox (applied at delivery): returns the next goal
     (``v`` itself at a vertex without arcs, which sends nothing)."""
     if dec[a, 1] >= 0:  # not the first decision
-        _record(last, count, avg, fs, fork, a, v, t)
+        visit(last, count, avg, fs, fork, a, v, t)
         learn(last, count, h, dec, fs, buf, counts_reward, h_min, h_max, a, t, indptr, indices)
     if has_ttl:
         D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)

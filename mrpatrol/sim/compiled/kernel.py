@@ -283,9 +283,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if (key >> 61) == DELIVER:
                 s = msg[payload, 0]
                 delivered[s] += 1
-                if cbls:
-                    DC.deliver_one(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl, a, s,
-                                   msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
+                if cbls:  # rbuf is free here (a send fills and empties it)
+                    rbuf[0] = a
+                    DC.deliver_all(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf, 1,
+                                   s, msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
                 else:
                     D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
                                    msg[payload, 1], msg[payload, 2], msg[payload, 3], t)

@@ -9,8 +9,9 @@ event order, bus, motion and the supported strategies' arithmetic exactly
 "Compiled fast path".
 
 Modules: :mod:`.support` (what is covered), :mod:`.pack` (arrays from the graph, team and
-strategy), :mod:`.kernel` (the event loop), :mod:`.decide` (the strategies), :mod:`.heap`,
-:mod:`.rng` (MT19937 and PCG64), :mod:`.dijkstra`, :mod:`.cachedir`, :mod:`.runner`.
+strategy), :mod:`.kernel` (the event loop), :mod:`.decide` (the strategies; CBLS in
+:mod:`.decide_cbls`), :mod:`.heap`, :mod:`.rng` (MT19937 and PCG64), :mod:`.dijkstra`,
+:mod:`.cachedir`, :mod:`.runner`.
 """
 
 from __future__ import annotations

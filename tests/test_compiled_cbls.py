@@ -77,24 +77,24 @@ def _plain(xs: list[float]) -> float:
 @given(st.lists(st.floats(-1e12, 1e12, allow_nan=False) | st.sampled_from([1e-17, -0.0, 1.0, 1e16]),
                 min_size=0, max_size=12))
 def test_builtin_sum_replicas(xs: list[float]) -> None:
-    from mrpatrol.sim.compiled.decide_cbls import COMPENSATED_SUM, neumaier_sum, plain_sum, py_sum
+    from mrpatrol.sim.compiled.decide_cbls import COMPENSATED_SUM, builtin_sum
 
     a = np.array([*xs, 0.0], dtype=np.float64)
     n = len(xs)
-    assert plain_sum(a, n) == _plain(xs), f"plain sum of {xs}"
-    assert neumaier_sum(a, n) == _neumaier(xs), f"compensated sum of {xs}"
-    assert py_sum(a, n) == sum(xs), f"py_sum of {xs} is not this interpreter's sum"
+    assert builtin_sum(a, n, False) == _plain(xs), f"plain sum of {xs}"
+    assert builtin_sum(a, n, True) == _neumaier(xs), f"compensated sum of {xs}"
+    assert builtin_sum(a, n, COMPENSATED_SUM) == sum(xs), f"the sum of {xs} is not this interpreter's"
     compensated = sys.version_info >= (3, 12)
     assert compensated == COMPENSATED_SUM, "the compiled sum must follow this interpreter's version"
 
 
 def test_builtin_sum_replicas_differ_where_python_versions_do() -> None:
     """The case that makes the per-version choice matter (both replicas are exercised)."""
-    from mrpatrol.sim.compiled.decide_cbls import neumaier_sum, plain_sum
+    from mrpatrol.sim.compiled.decide_cbls import builtin_sum
 
     xs = [1.0, 1e16, -1e16, 1e-17] * 3
     rng = random.Random(3)
     xs += [rng.uniform(-1, 1) * 10 ** rng.randint(-8, 8) for _ in range(40)]
     a = np.array(xs)
-    assert plain_sum(a, len(xs)) == _plain(xs) and neumaier_sum(a, len(xs)) == _neumaier(xs)
+    assert builtin_sum(a, len(xs), False) == _plain(xs) and builtin_sum(a, len(xs), True) == _neumaier(xs)
     assert _plain(xs) != _neumaier(xs), "this list should tell the two sums apart"

@@ -6,7 +6,7 @@ no fast-math): the visit statistics ``L, n, A`` and the current average ``C`` of
 update per delivered ``intent(reached, next)`` (:func:`deliver_all`), ``decide`` (free
 candidates, look-ahead prior, posterior, cheapest-edge tie-break, normalised entropy) and
 ``learn`` (both ``reward`` rules). Python's builtin ``sum`` of a list of floats is
-:func:`py_sum`: a plain left-to-right sum up to Python 3.11, Neumaier's compensated sum
+:func:`builtin_sum`: a plain left-to-right sum up to Python 3.11, Neumaier's compensated sum
 from 3.12 (CPython's ``builtin_sum_impl``); numba caches per Python version, so the
 compiled choice follows the interpreter. ``math.log2`` is the same libm ``log2`` in both.
 
@@ -26,8 +26,6 @@ import sys
 
 import numpy as np
 from numba import njit
-
-from mrpatrol.sim.compiled import decide as D
 
 #: columns of the per-robot float state ``fs``
 TE, HSUM, HNORM = 0, 1, 2
@@ -54,18 +52,15 @@ def make_state(k, n, narcs, maxdeg, h_init):
 
 
 @njit(cache=True, nogil=True)
-def plain_sum(x, m):
-    """``sum(x[:m])`` as CPython ≤ 3.11 computes it: 0 + x0 + x1 + … left to right."""
+def builtin_sum(x, m, compensated):
+    """``sum(x[:m])`` of Python floats (start 0) as CPython computes it: left to right up to
+    3.11; from 3.12 (``compensated``) ``builtin_sum_impl``'s Neumaier compensated sum.
+    Callers pass :data:`COMPENSATED_SUM`."""
     acc = 0.0
-    for i in range(m):
-        acc += x[i]
-    return acc
-
-
-@njit(cache=True, nogil=True)
-def neumaier_sum(x, m):
-    """``sum(x[:m])`` as CPython ≥ 3.12 computes it (``builtin_sum_impl``'s float path)."""
-    acc = 0.0
+    if not compensated:
+        for i in range(m):
+            acc += x[i]
+        return acc
     c = 0.0
     for i in range(m):
         v = x[i]
@@ -78,14 +73,6 @@ def neumaier_sum(x, m):
     if c != 0.0 and math.isfinite(c):
         acc += c
     return acc
-
-
-@njit(cache=True, nogil=True)
-def py_sum(x, m):
-    """The running interpreter's builtin ``sum`` of the floats ``x[:m]`` (start 0)."""
-    if COMPENSATED_SUM:
-        return neumaier_sum(x, m)
-    return plain_sum(x, m)
 
 
 @njit(cache=True, nogil=True)
@@ -152,12 +139,21 @@ def deliver_all(last, count, avg, fs, fork, intent, cnt, deliv, sarc, has_ttl, r
 
 
 @njit(cache=True, nogil=True)
-def _signs(count, dec, buf, counts_reward, a, lo, nc, indptr, indices):
-    """``idleness_signs`` or ``count_signs`` of the idleness in ``buf[1, :nc]``, into ``buf[2]``."""
+def learn(last, count, avg, h, dec, fs, buf, fork, counts_reward, h_min, h_max, a, v, t, indptr, indices):
+    """``CBLS.on_arrival``'s visit and ``learn`` at ``v``, after the first decision: reward or
+    punish the arcs of robot ``a``'s previous decision (signs: ``idleness_signs``, or
+    ``count_signs`` with ``counts_reward``)."""
+    if dec[a, 1] < 0:  # the first decision comes next
+        return
+    visit(last, count, avg, fs, fork, a, v, t)
+    nc = dec[a, 1]
+    if nc <= 1:
+        return
+    lo = indptr[dec[a, 0]]
     idle, sg = buf[1], buf[2]
     for j in range(nc):
-        sg[j] = 0.0
-    if not counts_reward:
+        idle[j] = t - last[a, indices[lo + dec[a, 2 + j]]]
+    if not counts_reward:  # idleness_signs
         mx, imin = idle[0], idle[0]
         for j in range(1, nc):
             if idle[j] > mx:
@@ -167,68 +163,55 @@ def _signs(count, dec, buf, counts_reward, a, lo, nc, indptr, indices):
         imax = mx if mx > 0.0 else 0.0
         for j in range(nc):
             sg[j] = -1.0 if idle[j] == imin else 1.0 if idle[j] == imax else 0.0
-        return
-    norm = buf[0]
-    for j in range(nc):
-        w = indices[lo + dec[a, 2 + j]]
-        norm[j] = count[a, w] / (indptr[w + 1] - indptr[w])
-    nmin, nmax = norm[0], norm[0]
-    for j in range(1, nc):
-        if norm[j] < nmin:
-            nmin = norm[j]
-        if norm[j] > nmax:
-            nmax = norm[j]
-    idx_min, idx_max, n_min, n_max = -1, -1, 0, 0
-    for j in range(nc):
-        if norm[j] <= nmin:
-            idx_min = j
-        if norm[j] >= nmax:
-            idx_max = j
-        if abs(norm[j] - nmin) <= COUNT_TOL:
-            n_min += 1
-        if abs(norm[j] - nmax) <= COUNT_TOL:
-            n_max += 1
-    if n_min == 1:
-        sg[idx_min] = 1.0
-    if n_max == 1:
-        sg[idx_max] = -1.0
-    if n_min > 1:
-        top = 0.0
-        first = True
+    else:  # count_signs
+        norm = buf[0]
         for j in range(nc):
+            sg[j] = 0.0
+            w = indices[lo + dec[a, 2 + j]]
+            norm[j] = count[a, w] / (indptr[w + 1] - indptr[w])
+        nmin, nmax = norm[0], norm[0]
+        for j in range(1, nc):
+            if norm[j] < nmin:
+                nmin = norm[j]
+            if norm[j] > nmax:
+                nmax = norm[j]
+        idx_min, idx_max, n_min, n_max = -1, -1, 0, 0
+        for j in range(nc):
+            if norm[j] <= nmin:
+                idx_min = j
+            if norm[j] >= nmax:
+                idx_max = j
             if abs(norm[j] - nmin) <= COUNT_TOL:
-                if first or idle[j] > top:
-                    top = idle[j]
-                first = False
-        top = top if top > 0.0 else 0.0
-        for j in range(nc):
-            if abs(norm[j] - nmin) <= COUNT_TOL and idle[j] == top:
-                sg[j] = 1.0
-    if n_max > 1:
-        bottom = 0.0
-        first = True
-        for j in range(nc):
+                n_min += 1
             if abs(norm[j] - nmax) <= COUNT_TOL:
-                if first or idle[j] < bottom:
-                    bottom = idle[j]
-                first = False
-        for j in range(nc):
-            if abs(norm[j] - nmax) <= COUNT_TOL and idle[j] == bottom:
-                sg[j] = -1.0
-
-
-@njit(cache=True, nogil=True)
-def learn(last, count, h, dec, fs, buf, counts_reward, h_min, h_max, a, t, indptr, indices):
-    """``CBLS.learn``: reward/punish the arcs of robot ``a``'s previous decision."""
-    nc = dec[a, 1]
-    if nc <= 1:
-        return
-    lo = indptr[dec[a, 0]]
-    idle = buf[1]
-    for j in range(nc):
-        idle[j] = t - last[a, indices[lo + dec[a, 2 + j]]]
-    _signs(count, dec, buf, counts_reward, a, lo, nc, indptr, indices)
-    sg = buf[2]
+                n_max += 1
+        if n_min == 1:
+            sg[idx_min] = 1.0
+        if n_max == 1:
+            sg[idx_max] = -1.0
+        if n_min > 1:
+            top = 0.0
+            first = True
+            for j in range(nc):
+                if abs(norm[j] - nmin) <= COUNT_TOL:
+                    if first or idle[j] > top:
+                        top = idle[j]
+                    first = False
+            top = top if top > 0.0 else 0.0
+            for j in range(nc):
+                if abs(norm[j] - nmin) <= COUNT_TOL and idle[j] == top:
+                    sg[j] = 1.0
+        if n_max > 1:
+            bottom = 0.0
+            first = True
+            for j in range(nc):
+                if abs(norm[j] - nmax) <= COUNT_TOL:
+                    if first or idle[j] < bottom:
+                        bottom = idle[j]
+                    first = False
+            for j in range(nc):
+                if abs(norm[j] - nmax) <= COUNT_TOL and idle[j] == bottom:
+                    sg[j] = -1.0
     step = 1.0 - fs[a, HNORM]
     for j in range(nc):
         p = lo + dec[a, 2 + j]
@@ -243,8 +226,14 @@ def learn(last, count, h, dec, fs, buf, counts_reward, h_min, h_max, a, t, indpt
 
 @njit(cache=True, nogil=True)
 def decide(last, count, avg, h, dec, fs, buf, cnt, fork, w1, a, c, indptr, indices, costs):
-    """``CBLS.decide`` at ``c`` (degree ≥ 1); records the decision, returns the next vertex."""
+    """``CBLS.decide`` at ``c``: records the decision and returns the next vertex (``c``
+    itself at a vertex without arcs: a wait, which sends nothing)."""
     lo, hi = indptr[c], indptr[c + 1]
+    if hi == lo:
+        if dec[a, 1] >= 0:
+            dec[a, 0] = c
+            dec[a, 1] = 0
+        return c
     nc = 0
     for i in range(hi - lo):
         if cnt[a, indices[lo + i]] == 0:
@@ -272,7 +261,7 @@ def decide(last, count, avg, h, dec, fs, buf, cnt, fork, w1, a, c, indptr, indic
                         second = cu
         cw = current_average(last, count, avg, fs, fork, a, w)
         pr[j] = cw if second <= 0.001 else w1 * cw + (1.0 - w1) * second
-    total = py_sum(pr, nc)
+    total = builtin_sum(pr, nc, COMPENSATED_SUM)
     if total <= 0.001:
         for j in range(nc):
             pr[j] = 1.0 / nc
@@ -299,7 +288,7 @@ def decide(last, count, avg, h, dec, fs, buf, cnt, fork, w1, a, c, indptr, indic
 @njit(cache=True, nogil=True)
 def normalised_entropy(post, k):
     """``cbls.normalised_entropy`` of ``post[:k]``."""
-    total = py_sum(post, k)
+    total = builtin_sum(post, k, COMPENSATED_SUM)
     if not total > 0.0:
         return 1.0
     hh = 0.0
@@ -311,22 +300,3 @@ def normalised_entropy(post, k):
     h_max = -(k * (eq * math.log2(eq)))
     x = hh / h_max
     return x if x < 1.0 else 1.0
-
-
-@njit(cache=True, nogil=True)
-def on_arrival(last, count, avg, h, dec, fs, buf, intent, cnt, deliv, sarc, next_check, lengths, ttl,
-               bound, speed, has_ttl, fork, counts_reward, w1, h_min, h_max, a, v, t, indptr, indices,
-               costs):
-    """``CBLS.on_arrival`` after its inbox (applied at delivery): returns the next goal
-    (``v`` itself at a vertex without arcs, which sends nothing)."""
-    if dec[a, 1] >= 0:  # not the first decision
-        visit(last, count, avg, fs, fork, a, v, t)
-        learn(last, count, h, dec, fs, buf, counts_reward, h_min, h_max, a, t, indptr, indices)
-    if has_ttl:
-        D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
-    if indptr[v + 1] == indptr[v]:
-        if dec[a, 1] >= 0:
-            dec[a, 0] = v
-            dec[a, 1] = 0
-        return v
-    return decide(last, count, avg, h, dec, fs, buf, cnt, fork, w1, a, v, indptr, indices, costs)

@@ -310,18 +310,22 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             elif code == CR:
                 D.visit(last, amin, link, lru, a, v, t)
                 nxt = D.cr_decide(last, pcg, a, v, indptr, indices, scores)
-            elif code == SEBS:
-                D.visit(last, amin, link, lru, a, v, t)
+            elif code == SEBS or cbls:
+                if cbls:  # CBLS.on_arrival: its visit and lesson (after the first decision)
+                    DC.learn(last, ccount, cavg, ch, cdec, cfs, cbuf, fork, counts_reward, h_min, h_max, a, v,
+                             t, indptr, indices)
+                else:
+                    D.visit(last, amin, link, lru, a, v, t)
                 if has_ttl:
                     D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
-                nxt = D.sebs_decide(last, cnt, pcg, a, v, t, indptr, indices, den, g1, g2, logk,
-                                    factors, scores)
-                send = True
-            elif cbls:
-                nxt = DC.on_arrival(last, ccount, cavg, ch, cdec, cfs, cbuf, intent, cnt, deliv, sarc,
-                                    next_check, lengths, ttl, bound, speed, has_ttl, fork, counts_reward,
-                                    w1, h_min, h_max, a, v, t, indptr, indices, den)
-                send = nxt != v
+                if cbls:
+                    nxt = DC.decide(last, ccount, cavg, ch, cdec, cfs, cbuf, cnt, fork, w1, a, v, indptr,
+                                    indices, den)
+                    send = nxt != v
+                else:
+                    nxt = D.sebs_decide(last, cnt, pcg, a, v, t, indptr, indices, den, g1, g2, logk,
+                                        factors, scores)
+                    send = True
             else:
                 D.visit(last, amin, link, lru, a, v, t)
                 if norm_current:

@@ -1,8 +1,8 @@
 """Which scenarios the compiled engine runs, and why not the others (one line each).
 
-Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS, DTAP (its own
-loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit) and random walk with any of
-their parameters (except SUNS's long-range single-robot step, whose vectorised numpy
+Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS, CBLS, DTAP (its
+own loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit) and random walk with any
+of their parameters (except SUNS's long-range single-robot step, whose vectorised numpy
 inference goes through BLAS, and MNS's on graphs above the dense-matrix limit); loss per
 recipient or per message, range and delay; robots failing (``fail`` and ``attrition``
 events without ``announce``). Everything else — a strategy registered by a
@@ -26,6 +26,7 @@ SUPPORTED = {
     "mns": "mrpatrol.strategies.mns.MNS",
     "suns": "mrpatrol.strategies.suns.SUNS",
     "dtap": "mrpatrol.strategies.dtap.DTAP",
+    "cbls": "mrpatrol.strategies.cbls.CBLS",
 }
 #: Scenario fields the compiled engine implements (any other must be at its default)
 HANDLED_FIELDS = frozenset({
@@ -43,6 +44,7 @@ COMPILED_PARAMS = {
                       "activation"}),
     "dtap": frozenset({"timeout", "theta_idleness", "theta_hop", "hist", "ties", "initial_idleness",
                        "cost_unit", "quantise", "learn_passes", "silence_timeout"}),
+    "cbls": frozenset({"lookahead_weight", "h_init", "h_min", "h_max", "averages", "reward", "intent_ttl"}),
 }
 #: parameter values the kernel does not implement
 UNCOMPILED_VALUES = {("suns", "long_range"): ("never",), ("mns", "long_range"): ("never",)}

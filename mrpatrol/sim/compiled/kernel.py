@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from mrpatrol.sim.compiled import decide as D
+from mrpatrol.sim.compiled.bus import _position, sign_off
 from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, make_key, pop, push
 from mrpatrol.sim.compiled.pack import (
     CR,
@@ -41,6 +42,7 @@ from mrpatrol.sim.compiled.pack import (
     I_LONG,
     I_NORM_CURRENT,
     I_PER_MESSAGE,
+    I_UNHEARD,
     LONG_ALWAYS,
     LONG_UNHEARD,
     MNS,
@@ -48,7 +50,9 @@ from mrpatrol.sim.compiled.pack import (
     SEBS,
     SUNS,
 )
+from mrpatrol.sim.compiled.radio import RADIO_PL, radio_filter
 from mrpatrol.sim.compiled.rng import mt_random
+from mrpatrol.sim.compiled.world import EV_FAIL_ANNOUNCE, EV_JOIN
 
 STAY_SECONDS = 1.0  # mrpatrol.sim.engine.STAY_SECONDS (checked by the tests)
 START_BIAS = 0.1  # mrpatrol.strategies.shared_idleness.START_BIAS (checked by the tests)
@@ -83,13 +87,12 @@ def _grow_f(a, n):
     return b
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _position(leg, a, t):
-    t0, t1 = leg[a, 0], leg[a, 1]
-    if t >= t1:
-        return leg[a, 4], leg[a, 5]
-    f = (t - t0) / (t1 - t0)
-    return leg[a, 2] + f * (leg[a, 4] - leg[a, 2]), leg[a, 3] + f * (leg[a, 5] - leg[a, 3])
+@njit(cache=True, nogil=True)
+def _grow_msg(msg, mcap):
+    """The delayed-message table with twice the rows."""
+    msg2 = np.empty((2 * mcap, 4), dtype=np.int64)
+    msg2[:mcap] = msg
+    return msg2
 
 
 @njit(cache=True, nogil=True)
@@ -130,10 +133,19 @@ def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
 @njit(cache=True, nogil=True)
 def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
         two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
-        fail_t, fail_r, cap):
-    """Run one scenario; returns the visit, leg and message-count arrays of its Trace."""
+        fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, cap):
+    """Run one scenario; returns the visit, leg and message-count arrays of its Trace.
+
+    World events (:mod:`.world`): ``fail_t``, ``ev_kind``, ``fail_r`` (time, kind, robot or
+    join vertex) in application order; the robots that join get ids from ``len(starts)``
+    and rows of ``pcg`` after the initial team's. Radio model: :mod:`.radio`."""
     n = len(indptr) - 1
-    k = len(starts)
+    k0 = len(starts)  # the initial team
+    k = k0  # every robot of the run: the initial team and those that join
+    for i in range(len(ev_kind)):
+        if ev_kind[i] == EV_JOIN:
+            k += 1
+    kcur = k0  # robots that exist so far
     speed, duration = fpar[F_SPEED], fpar[F_DURATION]
     loss, range2, delay = fpar[F_LOSS], fpar[F_RANGE2], fpar[F_DELAY]
     per_message, has_range = ipar[I_PER_MESSAGE] != 0, ipar[I_HAS_RANGE] != 0
@@ -145,7 +157,16 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     neural = code >= MNS  # MNS or SUNS
     messaging = neural or code == SEBS
     is_suns = code == SUNS
-    ideal = loss == 0.0 and not has_range and delay == 0.0
+    has_radio = radio_i[0] != 0
+    ideal = loss == 0.0 and not has_range and delay == 0.0 and not has_radio
+    track_legs = has_range or radio_i[0] == RADIO_PL  # positions at send time
+    # a lone neural robot goes long-range and sends nothing until it hears someone (a
+    # robot joined): NeuralStrategy._always_long, cleared by a non-empty inbox at an arrival
+    lone = neural and long_mode == LONG_ALWAYS
+    always = np.zeros(k, dtype=np.bool_)
+    always[0] = lone
+    heard = np.zeros(k, dtype=np.bool_)
+    unheard = ipar[I_UNHEARD] != 0  # long_range="no_intentions" (robots other than a lone one)
 
     # ---- per-robot state
     beliefs = code != RANDOM
@@ -166,9 +187,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     sarc = np.full((kk, k), -1, dtype=np.int64)
     next_check = np.full(k, -np.inf if has_ttl else np.inf)
     inv_delta = np.ones(k)
-    goal = starts.copy()
+    goal = np.empty(k, dtype=np.int64)
+    goal[:k0] = starts
     leg = np.zeros((k, 6))
-    for a in range(k):
+    for a in range(k0):
         leg[a, 2], leg[a, 3] = positions[starts[a], 0], positions[starts[a], 1]
         leg[a, 4], leg[a, 5] = positions[starts[a], 0], positions[starts[a], 1]
     maxdeg = 1
@@ -209,21 +231,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     hsize = 0
     seq = 1  # the start event took 1
 
-    # ---- world events at t = 0 come before the start
-    while nf < nfail and fail_t[nf] <= 0.0:
-        r = fail_r[nf]
-        alive[r] = False
-        ndead += 1
-        nf += 1
-    # ---- t = 0: visits, on_start, first decisions
-    for a in range(k):
-        if not alive[a]:
-            continue
-        if nv == len(vt):
-            vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
-        vt[nv], va[nv], vv[nv], vg[nv] = 0.0, a, starts[a], True
-        nv += 1
-    for a in range(k):
+    for a in range(k0):  # on_start
         if neural:
             inv_delta[a] = 1.0 / ecc[starts[a]]
         elif code == SEBS:
@@ -237,8 +245,49 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     start_i = 0
     while True:
         # ------------------------------------------------ pick the next robot to move
-        if n_events < 0:
-            if start_i >= k:
+        if nf < nfail and fail_t[nf] <= duration and (
+                fail_t[nf] <= 0.0 if n_events < 0 else (hsize == 0 or fail_t[nf] <= ht[0])):
+            # a world event: before everything else of its instant (at 0: before the start)
+            te, r, kind = fail_t[nf], fail_r[nf], ev_kind[nf]
+            nf += 1
+            if kind != EV_JOIN:
+                if kind == EV_FAIL_ANNOUNCE:  # the sign-off: a "leaving" broadcast
+                    ht, hk, hp, hsize, msg, nm, seq = sign_off(
+                        r, te, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range, range2,
+                        leg, loss, per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n, delay,
+                        lone, heard, ht, hk, hp, hsize, msg, nm, seq)
+                    mcap = len(msg)
+                hsize = _fail(r, te, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg)
+                alive[r] = False
+                ndead += 1
+                continue
+            # a robot joins (OpenWorld._join): its visit, on_start, then its first decision
+            a, v, t = kcur, r, te
+            kcur += 1
+            goal[a] = v
+            leg[a, 0], leg[a, 1] = t, t
+            leg[a, 2], leg[a, 3] = positions[v, 0], positions[v, 1]
+            leg[a, 4], leg[a, 5] = positions[v, 0], positions[v, 1]
+            if neural:
+                inv_delta[a] = 1.0 / ecc[v]
+            elif code == SEBS:
+                last[a, v] = last[a, v] if last[a, v] >= START_BIAS else START_BIAS
+                amin[a] = -1
+            if nv == len(vt):
+                vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
+            vt[nv], va[nv], vv[nv], vg[nv] = t, a, v, True
+            nv += 1
+            arriving_goal = True
+        elif n_events < 0:
+            if start_i == 0:  # t = 0: every robot's visit, then each first decision
+                for a in range(k0):
+                    if not alive[a]:
+                        continue
+                    if nv == len(vt):
+                        vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
+                    vt[nv], va[nv], vv[nv], vg[nv] = 0.0, a, starts[a], True
+                    nv += 1
+            if start_i >= k0:
                 n_events = 0
                 continue
             a = start_i
@@ -249,13 +298,6 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             t = 0.0
             arriving_goal = True
         else:
-            if nf < nfail and fail_t[nf] <= duration and (hsize == 0 or fail_t[nf] <= ht[0]):
-                r = fail_r[nf]  # a world event: before everything else of its instant
-                hsize = _fail(r, fail_t[nf], ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg)
-                alive[r] = False
-                ndead += 1
-                nf += 1
-                continue
             if hsize == 0:
                 break
             t, key, payload = pop(ht, hk, hp, hsize)
@@ -266,6 +308,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if (key >> 61) == DELIVER:
                 s = msg[payload, 0]
                 delivered[s] += 1
+                if lone:
+                    heard[a] = True
+                if msg[payload, 1] < 0:  # a sign-off: nothing to apply
+                    continue
                 D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
                                msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
                 continue
@@ -277,6 +323,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             nv += 1
         # ------------------------------------------------ the robot's callback
         if not arriving_goal:  # on_pass
+            if lone:
+                heard[a] = False  # the inbox is read
             if beliefs:
                 D.visit(last, amin, link, lru, a, v, t)
         else:  # on_arrival
@@ -301,8 +349,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 imax = t - D.oldest_visit(last, amin, link, lru, a)
                 inv_imax = 1.0 / imax if imax > 0 else 1.0
-                go_long = long_mode == LONG_ALWAYS
-                if long_mode == LONG_UNHEARD:
+                if lone and heard[a]:
+                    always[a] = False
+                    heard[a] = False
+                go_long = always[a]
+                if not go_long and (long_mode == LONG_UNHEARD or (lone and unheard)):
                     go_long = True
                     for i in range(k):
                         if i != a and intent[a, i] >= 0:
@@ -315,13 +366,13 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     nxt = D.neural_local(is_suns, last, cnt, a, v, t, inv_imax, inv_delta[a], penalty,
                                          indptr, indices, nbdist, neurons, act, f1, f2, c0, c1, slope,
                                          ob1, ob2, two_off, two_d, efeat)
-                send = long_mode != LONG_ALWAYS
+                send = not always[a]
             goal[a] = nxt
             if send:  # CommBus.send of intent(v, nxt)
                 arc = _arc(v, nxt, indptr, indices)
                 sent[a] += 1
                 nr = 0
-                for r in range(k):
+                for r in range(kcur):
                     if r != a and alive[r]:
                         rbuf[nr] = r
                         nr += 1
@@ -330,6 +381,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     delivered[a] += nr
                     D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a, v,
                                   nxt, arc, t)
+                    if lone:
+                        for i in range(nr):
+                            heard[rbuf[i]] = True
                 else:
                     if has_range:
                         sx, sy = _position(leg, a, t)
@@ -340,6 +394,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                             if dx * dx + dy * dy <= range2:
                                 rbuf[kept] = rbuf[i]
                                 kept += 1
+                        lost[a] += nr - kept
+                        nr = kept
+                    if has_radio and nr > 0:
+                        kept = radio_filter(a, t, rbuf, nr, leg, radio_i, radio_f, radio_mt, radio_gs,
+                                            radio_n)
                         lost[a] += nr - kept
                         nr = kept
                     if loss > 0.0 and nr > 0:
@@ -359,11 +418,12 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         delivered[a] += nr
                         D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr,
                                       a, v, nxt, arc, t)
+                        if lone:
+                            for i in range(nr):
+                                heard[rbuf[i]] = True
                     elif nr > 0:
                         if nm == mcap:
-                            msg2 = np.empty((2 * mcap, 4), dtype=np.int64)
-                            msg2[:mcap] = msg
-                            msg = msg2
+                            msg = _grow_msg(msg, mcap)
                             mcap *= 2
                         msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = a, v, nxt, arc
                         when = t + delay
@@ -396,7 +456,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
         la[nl], ls[nl], le[nl], lf[nl], lt[nl] = a, t, t1, v, nxt
         lastleg[a] = nl
         nl += 1
-        if has_range:
+        if track_legs:
             leg[a, 0], leg[a, 1] = t, t1
             leg[a, 2], leg[a, 3] = positions[v, 0], positions[v, 1]
             leg[a, 4], leg[a, 5] = positions[nxt, 0], positions[nxt, 1]

@@ -12,6 +12,7 @@ each robot's random streams from the engine's SeedSequence spawn.
 from __future__ import annotations
 
 import random
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -133,12 +134,16 @@ def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
                plain(graph.lengths, np.float64), plain(vertices, np.int64))
 
 
-def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.ndarray]:
-    """The engine's random streams (SeedSequence spawn: motion, comm, one per robot)."""
+def team_arrays(n_agents: int, seed: int, starts: list[int], n_joins: int = 0) -> dict[str, np.ndarray]:
+    """The engine's random streams (SeedSequence spawn: motion, comm, one per robot), then
+    those of the ``n_joins`` robots that join (:func:`.world.join_streams`)."""
+    from mrpatrol.sim.compiled.world import join_streams
+
     ss = np.random.SeedSequence(seed)
     _motion_ss, comm_ss, *agent_ss = ss.spawn(2 + n_agents)
     mt = mt_state(random.Random(int(comm_ss.generate_state(1)[0])))
-    pcg = np.stack([pcg_state(np.random.default_rng(s)) for s in agent_ss])
+    gens = [np.random.default_rng(s) for s in agent_ss] + join_streams(seed, n_agents, n_joins)
+    pcg = np.stack([pcg_state(g) for g in gens])
     return {"starts": np.asarray(starts, dtype=np.int64), "mt": mt, "pcg": pcg}
 
 
@@ -146,14 +151,15 @@ def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.nda
 F_SPEED, F_DURATION, F_LOSS, F_RANGE2, F_DELAY, F_PENALTY, F_TTL, F_BOUND, F_G1, F_G2, \
     F_LOGK, F_C0, F_C1, F_SLOPE, F_OB1, F_OB2 = range(16)
 N_F = 16
-I_PER_MESSAGE, I_HAS_RANGE, I_HAS_TTL, I_NORM_CURRENT, I_LONG, I_ACT = range(6)
-N_I = 6
+I_PER_MESSAGE, I_HAS_RANGE, I_HAS_TTL, I_NORM_CURRENT, I_LONG, I_ACT, I_UNHEARD = range(7)
+N_I = 7
 
 
 def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: list[int],
          *, duration: float, seed: int, speed: float, loss: float, loss_mode: str,
-         comm_range: float | None, delay: float) -> Packed:
-    """Everything the kernel needs for one run. ``params``: the strategy's parsed Params."""
+         comm_range: float | None, delay: float, join_vertices: Sequence[int] = ()) -> Packed:
+    """Everything the kernel needs for one run. ``params``: the strategy's parsed Params;
+    ``join_vertices``: where robots join (open world), in application order."""
     code = CODES[strategy]
     fpar = np.zeros(N_F)
     ipar = np.zeros(N_I, dtype=np.int64)
@@ -175,12 +181,13 @@ def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: 
     if code == SEBS:
         net = _sebs(graph, params, n_agents, fpar)
     if code in (MNS, SUNS):
-        which = np.arange(graph.n_vertices) if ipar[I_NORM_CURRENT] else np.asarray(starts)
+        which = (np.arange(graph.n_vertices) if ipar[I_NORM_CURRENT]
+                 else np.asarray([*starts, *join_vertices], dtype=np.int64))
         ecc = eccentricities(graph, np.unique(which))
         full = np.zeros(graph.n_vertices)
         full[np.unique(which)] = ecc
         net["ecc"] = full
-    return Packed(code, g, team_arrays(n_agents, seed, starts), fpar, ipar, net)
+    return Packed(code, g, team_arrays(n_agents, seed, starts, len(join_vertices)), fpar, ipar, net)
 
 
 def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
@@ -193,6 +200,7 @@ def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
         ipar[I_LONG] = LONG_ALWAYS
     elif params.long_range == "no_intentions":
         ipar[I_LONG] = LONG_UNHEARD
+    ipar[I_UNHEARD] = params.long_range == "no_intentions"  # for the robots joining a lone one
     model = "mns" if strategy == "mns" else "sun"
     w = resolve_weights(params.weights, model, strategy)
     net: dict[str, np.ndarray] = {}

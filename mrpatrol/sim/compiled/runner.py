@@ -10,6 +10,8 @@ import numpy as np
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.sim.compiled.kernel import run
 from mrpatrol.sim.compiled.pack import pack
+from mrpatrol.sim.compiled.radio import radio_arrays, radio_stats
+from mrpatrol.sim.compiled.world import trace_fields, world_arrays
 from mrpatrol.sim.trace import Trace
 
 #: the largest initial output capacity (rows); the kernel grows its arrays beyond it
@@ -25,14 +27,14 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
                  events: Sequence[Any] = ()) -> Trace:
     """Run a supported scenario (see :func:`~mrpatrol.sim.compiled.unsupported_reason`)
     and return the Trace the Python engine would have returned. ``events``: the concrete
-    events (``prepare_events``), robot fails without a sign-off only."""
+    events (``prepare_events``): robot fails (with or without a sign-off) and joins."""
     params = strategy_cls.parse_params(dict(scenario.params))
-    fail_t = np.array([float(e.at) for e in events], dtype=np.float64)
-    fail_r = np.array([int(e.robot) for e in events], dtype=np.int64)
+    ev_t, ev_kind, ev_arg, joins = world_arrays(events)
     p = pack(graph, scenario.strategy, params, scenario.n_agents, list(starts),
              duration=float(scenario.duration), seed=int(scenario.seed), speed=float(scenario.speed),
              loss=float(scenario.loss), loss_mode=scenario.loss_mode, comm_range=scenario.comm_range,
-             delay=float(scenario.delay))
+             delay=float(scenario.delay), join_vertices=joins)
+    radio = radio_arrays(scenario.comm, scenario.comm_params, scenario.n_agents, int(scenario.seed))
     g, net = p.graph, p.net
     zeros2 = np.zeros((0, 0))
     out = run(p.code, g["indptr"], g["indices"], g["lengths"], g["positions"], g["nbdist"], g["direct"],
@@ -40,20 +42,15 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
               p.team["starts"], p.team["mt"], p.team["pcg"], p.fpar, p.ipar,
               net.get("neurons", zeros2), net.get("f1", zeros2), net.get("f2", zeros2),
               net.get("ecc", np.zeros(0)), net.get("den", np.zeros(0)), net.get("factors", np.zeros(0)),
-              fail_t, fail_r, _capacity(graph, scenario.n_agents, scenario.duration, scenario.speed))
+              ev_t, ev_arg, ev_kind, *radio,
+              _capacity(graph, scenario.n_agents + len(joins), scenario.duration, scenario.speed))
     vt, va, vv, vg, la, ls, le, lf, lt, sent, delivered, lost = out
-    return Trace(graph=graph, n_agents=scenario.n_agents, duration=float(scenario.duration),
-                 starts=np.asarray(starts, np.int32), visit_time=vt, visit_agent=va, visit_vertex=vv,
-                 visit_goal=vg, leg_agent=la, leg_start=ls, leg_end=le, leg_from=lf, leg_to=lt,
-                 messages_sent=sent, messages_delivered=delivered, messages_lost=lost,
-                 **(_world_fields(events, scenario) if events else {}))
-
-
-def _world_fields(events: Sequence[Any], scenario: Any) -> dict[str, Any]:
-    """``OpenWorld.trace_fields`` for a run whose events are robot fails."""
-    from mrpatrol.sim.events import EdgeTimeline, TeamTimeline, event_to_dict
-
-    team = TeamTimeline.from_events(tuple(events), scenario.n_agents)
-    return {"events": [event_to_dict(e) for e in events], "team": team.to_columns(),
-            "edge_timeline": EdgeTimeline.from_events(tuple(events)).to_rows(),
-            "graph_knowledge": "local" if scenario.graph_knowledge == "local" else "global"}
+    extra: dict[str, Any] = {}
+    if events:
+        extra.update(trace_fields(events, scenario.n_agents, scenario.graph_knowledge))
+    if scenario.comm != "ideal":
+        extra["realism"] = {"comm": radio_stats(scenario.comm, radio[4])}
+    return Trace(graph=graph, n_agents=scenario.n_agents + len(joins), duration=float(scenario.duration),
+                 starts=np.asarray([*starts, *joins], np.int32), visit_time=vt, visit_agent=va,
+                 visit_vertex=vv, visit_goal=vg, leg_agent=la, leg_start=ls, leg_end=le, leg_from=lf,
+                 leg_to=lt, messages_sent=sent, messages_delivered=delivered, messages_lost=lost, **extra)

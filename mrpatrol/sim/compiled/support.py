@@ -3,16 +3,18 @@
 Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS and random
 walk with any of their parameters (except SUNS's long-range single-robot step, whose
 vectorised numpy inference goes through BLAS, and MNS's on graphs above the dense-matrix
-limit); loss per recipient or per message, range and delay; robots failing (``fail`` and
-``attrition`` events without ``announce``). Everything else — a strategy registered by a
-third party or replaced under a built-in name, speed noise, other events and sign-offs,
-any Scenario field this module does not know set away from its default
-(options added after it) — runs on the Python engine.
+limit); loss per recipient or per message, range and delay; the radio models
+``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing (``fail`` and
+``attrition`` events, with or without ``announce``) and joining. Everything else — a
+strategy registered by a third party or replaced under a built-in name, speed noise, map
+events, ``line_of_sight``, any Scenario field this module does not know set away from its
+default (options added after it) — runs on the Python engine.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import sys
 from typing import Any
 
 from mrpatrol.graph.core import PatrolGraph
@@ -29,8 +31,12 @@ SUPPORTED = {
 HANDLED_FIELDS = frozenset({
     "map", "strategy", "params", "n_agents", "starts", "poses_file", "loss", "loss_mode",
     "comm_range", "delay", "speed", "duration", "seed", "engine", "graph_knowledge",
-    "speed_noise", "events",
+    "speed_noise", "events", "comm", "comm_params",
 })
+#: world events the kernel applies (:mod:`mrpatrol.sim.compiled.world`)
+COMPILED_EVENTS = ("fail", "attrition", "join")
+#: radio models the kernel replays (:mod:`mrpatrol.sim.compiled.radio`)
+COMPILED_COMM = ("ideal", "gilbert_elliott", "path_loss")
 #: strategy parameters the kernel implements, per strategy (any other must be at its default:
 #: options added after it, e.g. ``share_idleness_log``, run on the Python engine)
 COMPILED_PARAMS = {
@@ -71,17 +77,34 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
     if why is not None:
         return why
     for i, ev in enumerate(scenario.events):
-        if ev.kind not in ("fail", "attrition") or getattr(ev, "announce", False):
-            what = f"{ev.kind} with announce" if ev.kind in ("fail", "attrition") else ev.kind
-            return f"world event events[{i}] ({what}) is not compiled (only fails without announce are)"
+        if ev.kind not in COMPILED_EVENTS:
+            return (f"world event events[{i}] ({ev.kind}) is not compiled (compiled: "
+                    f"{', '.join(COMPILED_EVENTS)})")
+    why = _comm_reason(scenario)
+    if why is not None:
+        return why
     fields = type(scenario).model_fields
     for f, info in fields.items():
         if f not in HANDLED_FIELDS and getattr(scenario, f) != info.get_default(call_default_factory=True):
             return f"scenario field {f!r} is not compiled"
-    if scenario.n_agents > MAX_AGENTS:
+    if scenario.n_agents + sum(ev.kind == "join" for ev in scenario.events) > MAX_AGENTS:
         return f"more than {MAX_AGENTS} robots"
     if name in ("mns", "suns"):
         return _neural_reason(scenario, graph, params)
+    return None
+
+
+def _comm_reason(scenario: Any) -> str | None:
+    comm = scenario.comm
+    if comm not in COMPILED_COMM:
+        return f"comm model {comm!r} is not compiled (compiled: {', '.join(COMPILED_COMM)})"
+    if comm == "ideal":
+        return None if not scenario.comm_params else "comm_params without a comm model is not compiled"
+    if any(ev.kind == "join" for ev in scenario.events):
+        return f"comm model {comm!r} with robots joining is not compiled"
+    if comm == "path_loss" and sys.version_info[:2] != (3, 11):
+        return (f"comm model 'path_loss' on Python {sys.version_info[0]}.{sys.version_info[1]} is not "
+                "compiled (its distances replay CPython 3.11's math.hypot)")
     return None
 
 

@@ -1,0 +1,175 @@
+"""The compiled fast path with open-world events and radio models equals the Python engine.
+
+Extends the differential test of tests/test_compiled_engine.py: hypothesis-generated
+scenarios (its maps, teams, seeds, loss, range, delay, strategies and parameters) with
+robots joining, robots failing with and without a sign-off, attrition, and the realism
+radio models ``gilbert_elliott`` and ``path_loss``; every Trace array, the open-world
+fields and the radio model's counts must be those of the Python engine.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import mrpatrol
+from mrpatrol import generators
+from mrpatrol.errors import ConfigError
+from mrpatrol.sim.compiled import unsupported_reason
+from mrpatrol.sim.events import prepare_events
+from mrpatrol.strategies.registry import get_strategy
+from tests.conftest import WEIGHTS, map_path, need
+from tests.test_compiled_engine import _graph, assert_same_trace, run_both, scenarios
+
+pytest.importorskip("numba")
+
+TIMES = st.sampled_from([0.0, 0.5, 20.0, 37.0, 100.25, 119.0])
+GE_PARAMS = st.sampled_from([None, {"p_gb": 0.3, "p_bg": 0.7}, {"p_gb": 0.05, "p_bg": 0.2, "loss_good": 0.1,
+                                                                  "loss_bad": 0.8}])
+# exponents 6 and 8 put the median range at 9 m and 6 m: losses on the test maps
+PL_PARAMS = st.sampled_from([None, {"exponent": 6.0}, {"exponent": 8.0},
+                             {"exponent": 8.0, "shadowing_sigma_db": 0.0}, {"exponent": 6.0, "d0": 2.0}])
+
+
+@st.composite
+def open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
+    """A scenario of tests/test_compiled_engine.py with joins, sign-offs and a radio model."""
+    kw = draw(scenarios(maps))
+    joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
+    fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
+                          unique_by=lambda x: x[0]))
+    events = [{"kind": "join", "at": at, "vertex": v} for at, v in joins]
+    events += [{"kind": "fail", "at": at, "robot": r, "announce": ann} for r, at, ann in fails]
+    if not fails and draw(st.booleans()):
+        events.append({"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0],
+                       "announce": draw(st.booleans())})
+    kw["events"] = events
+    kw["joins"] = bool(joins)
+    if not joins:  # the radio models size their links for the initial team
+        comm = draw(st.sampled_from(["ideal", "gilbert_elliott", "path_loss", "path_loss"]))
+        if comm != "ideal":
+            kw["comm"] = comm
+            params = draw(GE_PARAMS if comm == "gilbert_elliott" else PL_PARAMS)
+            if params:
+                kw["comm_params"] = params
+    return kw
+
+
+def _check(kw: dict[str, Any]) -> None:
+    kw = dict(kw)
+    kw.pop("joins")
+    graph = _graph(kw.pop("map"), kw.pop("map_seed"))
+    kw["n_agents"] = min(kw["n_agents"], graph.n_vertices)
+    for e in kw["events"]:
+        if e["kind"] == "join":
+            e["vertex"] %= graph.n_vertices
+    try:  # a fail of a robot that does not exist (yet) then is not a scenario
+        prepare_events(kw["events"], graph, kw["n_agents"], kw["duration"], kw["seed"])
+    except ConfigError:
+        assume(False)
+    what = f"{kw['strategy']} on {graph.name or 'graph'}: {kw}"
+    py, co = run_both(graph, **kw)
+    assert_same_trace(py.trace, co.trace, what)
+    assert py.trace.realism == co.trace.realism, \
+        f"{what}: radio counts differ: python {py.trace.realism}, compiled {co.trace.realism}"
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("grid", "cycle", "random", "detour", "irregular")))
+def test_open_world_and_radio_equal_python_on_generated_maps(kw: dict[str, Any]) -> None:
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("DIAG_floor1", "example", "cumberland")))
+def test_open_world_and_radio_equal_python_on_the_paper_maps(kw: dict[str, Any]) -> None:
+    need(WEIGHTS)
+    _check(kw)
+
+
+def test_a_lone_mns_robot_hears_a_joiner() -> None:
+    """One MNS robot goes long-range and sends nothing until a robot joins and it hears it."""
+    g = generators.grid(4, 4, 3.0)
+    for extra in ({}, {"delay": 2.0}, {"long_range": "no_intentions"}):
+        kw = dict(strategy="mns", n_agents=1, duration=400.0, seed=2, weights=str(need(WEIGHTS)),
+                  events=[{"kind": "join", "at": 50.0, "vertex": 7}], **extra)
+        py, co = run_both(g, **kw)
+        assert py.trace.messages_sent[0] > 0, f"{extra}: robot 0 should talk once it heard the joiner"
+        assert_same_trace(py.trace, co.trace, f"a lone MNS robot and a joiner {extra}")
+
+
+def test_sign_offs_are_counted_like_any_message() -> None:
+    g = generators.cycle(8, 4.0)
+    for extra in ({}, {"delay": 1.5, "loss": 0.5}, {"comm_range": 5.0}):
+        kw = dict(strategy="sebs", n_agents=4, duration=300.0, seed=1,
+                  events=[{"kind": "fail", "at": 60.0, "robot": 2, "announce": True},
+                          {"kind": "fail", "at": 60.0, "robot": 0, "announce": True}], **extra)
+        py, co = run_both(g, **kw)
+        quiet = mrpatrol.simulate(g, engine="python", **{**kw, "events": [
+            {**e, "announce": False} for e in kw["events"]]})
+        assert py.trace.messages_sent.sum() == quiet.trace.messages_sent.sum() + 2, \
+            f"{extra}: the two sign-offs should be two more messages sent"
+        assert_same_trace(py.trace, co.trace, f"sign-offs {extra}")
+
+
+def test_path_loss_on_a_paper_map() -> None:
+    """The default path-loss model on DIAG_floor1 (distances of tens of metres) and delay."""
+    g = mrpatrol.load_graph(need(map_path("DIAG_floor1")))
+    for strategy in ("mns", "sebs"):
+        kw = dict(strategy=strategy, n_agents=6, duration=1200.0, seed=7, comm="path_loss", delay=0.5,
+                  **({"weights": str(need(WEIGHTS))} if strategy == "mns" else {}))
+        py, co = run_both(g, **kw)
+        assert py.trace.realism["comm"]["lost"].get("path_loss", 0) > 0, "expected path-loss losses"
+        assert py.trace.realism == co.trace.realism, f"{strategy}: radio counts differ"
+        assert_same_trace(py.trace, co.trace, f"{strategy} with path loss on DIAG_floor1")
+
+
+def test_hypot_and_gauss_replay_cpython() -> None:
+    from mrpatrol.sim.compiled.radio import N_RF, py_gauss, py_hypot
+    from mrpatrol.sim.compiled.rng import mt_state
+
+    rng = np.random.default_rng(0)
+    xs = np.concatenate([rng.normal(0, 50, 4000), rng.uniform(-1e-3, 1e-3, 500), [0.0, -0.0, 3.0, 1e-310],
+                         rng.normal(0, 1e200, 100)])
+    ys = np.concatenate([rng.normal(0, 50, 4000), rng.uniform(-1, 1, 500), [0.0, 4.0, -4.0, 2e-310],
+                         rng.normal(0, 1e200, 100)])
+    for x, y in zip(xs.tolist(), ys.tolist(), strict=True):
+        assert py_hypot(x, y) == math.hypot(x, y), f"hypot({x!r}, {y!r}) differs from CPython's"
+    r = random.Random(42)
+    mt, rf = mt_state(r), np.zeros(N_RF)
+    for i in range(1001):
+        sigma = 1.0 + i % 7
+        assert py_gauss(mt, rf, sigma) == r.gauss(0.0, sigma), f"gauss draw {i} differs"
+
+
+@pytest.mark.parametrize(("extra", "reason"), [
+    ({"comm": "line_of_sight"}, "line_of_sight"),
+    ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "close"),
+    ({"comm": "gilbert_elliott", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "joining"),
+])
+def test_what_still_falls_back_is_named(extra: dict[str, Any], reason: str) -> None:
+    sc = mrpatrol.Scenario(**{"map": "grid:3x3:5", "strategy": "cr", "n_agents": 2, "duration": 100.0,
+                              **extra})
+    why = unsupported_reason(sc, generators.grid(3, 3, 5.0), get_strategy("cr"))
+    assert why is not None and reason in why, f"expected a reason naming {reason!r}, got {why!r}"
+
+
+def test_events_and_radio_models_use_the_one_kernel_signature() -> None:
+    from mrpatrol.sim.compiled.kernel import run
+
+    g = generators.grid(3, 4, 3.0)
+    for extra in ({"comm": "gilbert_elliott"}, {"comm": "path_loss", "delay": 1.0},
+                  {"events": [{"kind": "join", "at": 5.0, "vertex": 2},
+                              {"kind": "fail", "at": 9.0, "robot": 0, "announce": True}]}):
+        mrpatrol.simulate(g, strategy="sebs", n_agents=2, duration=60.0, engine="compiled", **extra)
+    mrpatrol.simulate(g, strategy="cr", n_agents=2, duration=60.0, engine="compiled")
+    assert len(run.signatures) == 1, f"the kernel was compiled for {len(run.signatures)} signatures"

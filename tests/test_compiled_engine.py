@@ -244,7 +244,8 @@ def test_a_subclass_of_a_compiled_strategy_runs_on_python() -> None:
 
 @pytest.mark.parametrize(("extra", "reason"), [
     ({"speed_noise": 0.1}, "speed_noise"),
-    ({"events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}]}, "slow"),
+    ({"events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}], "graph_knowledge": "local"},
+     "graph_knowledge"),
     ({"strategy": "suns", "n_agents": 1}, "long-range"),
 ])
 def test_unsupported_scenarios_are_named(extra: dict[str, Any], reason: str) -> None:

@@ -49,9 +49,18 @@ def open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
     if not fails and draw(st.booleans()):
         events.append({"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0],
                        "announce": draw(st.booleans())})
+    if kw["strategy"] in ("cr", "random", "sebs"):  # map events (global knowledge)
+        for i, at, reopen in draw(st.lists(st.tuples(st.integers(0, 99), TIMES, st.sampled_from(
+                [None, 0.5, 30.0])), max_size=3, unique_by=lambda x: x[0])):
+            events.append({"kind": "close", "at": at, "edge": i})
+            if reopen is not None:
+                events.append({"kind": "open", "at": at + reopen, "edge": i})
+        for i, at, f in draw(st.lists(st.tuples(st.integers(0, 99), TIMES, st.sampled_from([3.0, 0.5, 1.0])),
+                                      max_size=2)):
+            events.append({"kind": "slow", "at": at, "edge": i, "factor": f})
     kw["events"] = events
     kw["joins"] = bool(joins)
-    if not joins:  # the radio models size their links for the initial team
+    if not joins and not any("edge" in e for e in events):  # radio models: links for the initial team
         comm = draw(st.sampled_from(["ideal", "gilbert_elliott", "path_loss", "path_loss"]))
         if comm != "ideal":
             kw["comm"] = comm
@@ -66,14 +75,21 @@ def _check(kw: dict[str, Any]) -> None:
     kw.pop("joins")
     graph = _graph(kw.pop("map"), kw.pop("map_seed"))
     kw["n_agents"] = min(kw["n_agents"], graph.n_vertices)
+    edges = graph.edges.tolist()
     for e in kw["events"]:
         if e["kind"] == "join":
             e["vertex"] %= graph.n_vertices
+        if "edge" in e:
+            e["edge"] = edges[e["edge"] % len(edges)]
     try:  # a fail of a robot that does not exist (yet) then is not a scenario
         prepare_events(kw["events"], graph, kw["n_agents"], kw["duration"], kw["seed"])
     except ConfigError:
         assume(False)
     what = f"{kw['strategy']} on {graph.name or 'graph'}: {kw}"
+    sc = mrpatrol.Scenario(map="x", **{k: v for k, v in kw.items() if k in mrpatrol.Scenario.model_fields},
+                           params={k: v for k, v in kw.items() if k not in mrpatrol.Scenario.model_fields})
+    why = unsupported_reason(sc, graph, get_strategy(kw["strategy"]))
+    assume(why is None or "ties" not in why)  # the engine's own solve order decides those
     py, co = run_both(graph, **kw)
     assert_same_trace(py.trace, co.trace, what)
     assert py.trace.realism == co.trace.realism, \
@@ -121,6 +137,23 @@ def test_sign_offs_are_counted_like_any_message() -> None:
         assert_same_trace(py.trace, co.trace, f"sign-offs {extra}")
 
 
+def test_robots_turn_back_wait_and_reroute_on_a_changing_map() -> None:
+    """A robot on an edge that closes turns back (a leg from its vertex to itself), a robot
+    whose vertex is cut off waits there, and routes follow the slowed lengths."""
+    g = generators.cycle(6, 4.0)
+    events = [{"kind": "close", "at": 2.0, "edge": [0, 1]}, {"kind": "close", "at": 2.0, "edge": [0, 5]},
+              {"kind": "slow", "at": 3.0, "edge": [2, 3], "factor": 4.0},
+              {"kind": "open", "at": 60.0, "edge": [0, 1]}]
+    for strategy, extra in (("cr", {}), ("sebs", {"intent_ttl": 0.3, "delay": 0.5}), ("random", {})):
+        kw = dict(strategy=strategy, n_agents=3, duration=200.0, seed=4, starts=[0, 1, 3], events=events,
+                  **extra)
+        py, co = run_both(g, **kw)
+        tr = py.trace
+        back = (tr.leg_from == tr.leg_to) & (tr.leg_end > tr.leg_start)
+        assert back.any(), f"{strategy}: a robot on a closing edge should turn back"
+        assert_same_trace(py.trace, co.trace, f"{strategy} on a changing cycle")
+
+
 def test_path_loss_on_a_paper_map() -> None:
     """The default path-loss model on DIAG_floor1 (distances of tens of metres) and delay."""
     g = mrpatrol.load_graph(need(map_path("DIAG_floor1")))
@@ -153,13 +186,19 @@ def test_hypot_and_gauss_replay_cpython() -> None:
 
 @pytest.mark.parametrize(("extra", "reason"), [
     ({"comm": "line_of_sight"}, "line_of_sight"),
-    ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "close"),
+    ({"strategy": "mns", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
+    ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}], "graph_knowledge": "shared"},
+     "graph_knowledge"),
+    ({"comm": "path_loss", "events": [{"kind": "open", "at": 50.0, "edge": [0, 1]},
+                                      {"kind": "close", "at": 5.0, "edge": [0, 1]}]}, "comm model"),
     ({"comm": "gilbert_elliott", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "joining"),
 ])
 def test_what_still_falls_back_is_named(extra: dict[str, Any], reason: str) -> None:
-    sc = mrpatrol.Scenario(**{"map": "grid:3x3:5", "strategy": "cr", "n_agents": 2, "duration": 100.0,
-                              **extra})
-    why = unsupported_reason(sc, generators.grid(3, 3, 5.0), get_strategy("cr"))
+    fields = {"map": "grid:3x3:5", "strategy": "cr", "n_agents": 2, "duration": 100.0, **extra}
+    if fields["strategy"] == "mns":
+        fields["params"] = {"weights": str(need(WEIGHTS))}
+    sc = mrpatrol.Scenario(**fields)
+    why = unsupported_reason(sc, generators.grid(3, 3, 5.0), get_strategy(sc.strategy))
     assert why is not None and reason in why, f"expected a reason naming {reason!r}, got {why!r}"
 
 

@@ -10,7 +10,9 @@ event order, bus, motion and the supported strategies' arithmetic exactly
 
 Modules: :mod:`.support` (what is covered), :mod:`.pack` (arrays from the graph, team and
 strategy), :mod:`.kernel` (the event loop), :mod:`.decide` (the strategies), :mod:`.heap`,
-:mod:`.rng` (MT19937 and PCG64), :mod:`.dijkstra`, :mod:`.cachedir`, :mod:`.runner`.
+:mod:`.rng` (MT19937 and PCG64), :mod:`.dijkstra`, :mod:`.cachedir`, :mod:`.runner`;
+for open-world runs and the realism radio models :mod:`.world` (fails, sign-offs, joins),
+:mod:`.mapstates` and :mod:`.mapkernel` (map events), :mod:`.bus` and :mod:`.radio`.
 """
 
 from __future__ import annotations

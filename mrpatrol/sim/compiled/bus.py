@@ -45,7 +45,7 @@ def filter_copies(s, t, rbuf, nr, lost, has_range, range2, leg, loss, per_messag
     at ``t``; the survivors stay in order at the front of ``rbuf``. Returns how many."""
     if has_range:
         sx, sy = _position(leg, s, t)
-        kept = 0
+        kept = np.int64(0)
         for i in range(nr):
             x, y = _position(leg, rbuf[i], t)
             dx, dy = x - sx, y - sy
@@ -98,7 +98,9 @@ def sign_off(r, t, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_r
         return ht, hk, hp, hsize, msg, nm, seq
     if nm == len(msg):
         msg2 = np.empty((2 * len(msg), 4), dtype=np.int64)
-        msg2[:nm] = msg
+        for i in range(nm):
+            for j in range(4):
+                msg2[i, j] = msg[i, j]
         msg = msg2
     msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = r, -1, -1, -1
     for i in range(nr):

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from mrpatrol.sim.compiled import decide as D
+from mrpatrol.sim.compiled import mapkernel as M
 from mrpatrol.sim.compiled.bus import _position, sign_off
 from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, make_key, pop, push
 from mrpatrol.sim.compiled.pack import (
@@ -52,7 +53,7 @@ from mrpatrol.sim.compiled.pack import (
 )
 from mrpatrol.sim.compiled.radio import RADIO_PL, radio_filter
 from mrpatrol.sim.compiled.rng import mt_random
-from mrpatrol.sim.compiled.world import EV_FAIL_ANNOUNCE, EV_JOIN
+from mrpatrol.sim.compiled.world import EV_FAIL_ANNOUNCE, EV_JOIN, EV_MAP
 
 STAY_SECONDS = 1.0  # mrpatrol.sim.engine.STAY_SECONDS (checked by the tests)
 START_BIAS = 0.1  # mrpatrol.strategies.shared_idleness.START_BIAS (checked by the tests)
@@ -133,12 +134,15 @@ def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
 @njit(cache=True, nogil=True)
 def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
         two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
-        fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, cap):
+        fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i, ms_indptr, ms_off,
+        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, cap):
     """Run one scenario; returns the visit, leg and message-count arrays of its Trace.
 
     World events (:mod:`.world`): ``fail_t``, ``ev_kind``, ``fail_r`` (time, kind, robot or
     join vertex) in application order; the robots that join get ids from ``len(starts)``
-    and rows of ``pcg`` after the initial team's. Radio model: :mod:`.radio`."""
+    and rows of ``pcg`` after the initial team's. Radio model: :mod:`.radio`. Map events:
+    the ``ms_*`` arrays of :mod:`.mapstates` (then ``indptr``, ``indices``, ``lengths`` and
+    ``den`` are working copies the kernel overwrites with each state's)."""
     n = len(indptr) - 1
     k0 = len(starts)  # the initial team
     k = k0  # every robot of the run: the initial team and those that join
@@ -188,7 +192,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     next_check = np.full(k, -np.inf if has_ttl else np.inf)
     inv_delta = np.ones(k)
     goal = np.empty(k, dtype=np.int64)
-    goal[:k0] = starts
+    for a in range(k0):
+        goal[a] = starts[a]
     leg = np.zeros((k, 6))
     for a in range(k0):
         leg[a, 2], leg[a, 3] = positions[starts[a], 0], positions[starts[a], 1]
@@ -200,7 +205,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     scores = np.empty(maxdeg)
     rbuf = np.empty(k, dtype=np.int64)
     alive = np.ones(k, dtype=np.bool_)
-    ndead = 0
+    ndead = np.int64(0)
     nfail, nf = len(fail_t), 0
     lastleg = np.full(k, -1, dtype=np.int64)
     sent = np.zeros(k, dtype=np.int64)
@@ -220,17 +225,19 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     lt = np.empty(cap, dtype=np.int32)
     nl = 0
     # delayed messages: sender, reached, next, arc
-    mcap = 16
+    mcap = np.int64(16)
     msg = np.empty((mcap, 4), dtype=np.int64)
-    nm = 0
+    nm = np.int64(0)
     # ---- the heap
     hcap = 2 * k + 16
     ht = np.empty(hcap)
     hk = np.empty(hcap, dtype=np.int64)
     hp = np.empty(hcap, dtype=np.int64)
-    hsize = 0
-    seq = 1  # the start event took 1
+    hsize = np.int64(0)  # typed, not a literal: each callee compiles once
+    seq = np.int64(1)  # the start event took 1
 
+    changed = False  # has the map changed (OpenWorld._motion, the closed-vertex guard)
+    cur = 0  # the current map state
     for a in range(k0):  # on_start
         if neural:
             inv_delta[a] = 1.0 / ecc[starts[a]]
@@ -250,6 +257,24 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             # a world event: before everything else of its instant (at 0: before the start)
             te, r, kind = fail_t[nf], fail_r[nf], ev_kind[nf]
             nf += 1
+            if kind == EV_MAP:  # OpenWorld._map_change under global knowledge
+                if not changed and has_ttl:
+                    M.slots_to_vertices(sarc, indptr)
+                changed = True
+                cur = map_i[r, 0]
+                M.load_state(cur, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths,
+                             ms_den)
+                bound = ms_par[cur, 0]
+                if code == SEBS:
+                    g1, g2, logk = ms_par[cur, 1], ms_par[cur, 2], ms_par[cur, 3]
+                    if has_ttl:
+                        for b in range(k):  # IntentExpiry.set_graph
+                            next_check[b] = -np.inf
+                if map_i[r, 1]:  # a close: robots on the edge turn back
+                    ht, hk, hp, hsize, seq = M.turn_back(
+                        te, map_i[r, 2], map_i[r, 3], kcur, alive, lastleg, ls, le, lf, lt, track_legs, leg,
+                        positions, ht, hk, hp, hsize, seq)
+                continue
             if kind != EV_JOIN:
                 if kind == EV_FAIL_ANNOUNCE:  # the sign-off: a "leaving" broadcast
                     ht, hk, hp, hsize, msg, nm, seq = sign_off(
@@ -313,7 +338,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 if msg[payload, 1] < 0:  # a sign-off: nothing to apply
                     continue
                 D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
-                               msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
+                               msg[payload, 1], msg[payload, 2], msg[payload, 1 if changed else 3], t)
                 continue
             v = payload
             arriving_goal = v == goal[a]
@@ -329,7 +354,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 D.visit(last, amin, link, lru, a, v, t)
         else:  # on_arrival
             send = False
-            if code == RANDOM:
+            if changed and indptr[v + 1] == indptr[v]:  # a closed vertex: wait (OpenWorld._guard)
+                nxt = v
+            elif code == RANDOM:
                 nxt = D.random_decide(pcg, a, v, indptr, indices)
             elif code == CR:
                 D.visit(last, amin, link, lru, a, v, t)
@@ -337,7 +364,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             elif code == SEBS:
                 D.visit(last, amin, link, lru, a, v, t)
                 if has_ttl:
-                    D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
+                    if changed:
+                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, ms_dist[cur],
+                                 ttl, bound, speed, a, t)
+                    else:
+                        D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 nxt = D.sebs_decide(last, cnt, pcg, a, v, t, indptr, indices, den, g1, g2, logk,
                                     factors, scores)
                 send = True
@@ -369,9 +400,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 send = not always[a]
             goal[a] = nxt
             if send:  # CommBus.send of intent(v, nxt)
-                arc = _arc(v, nxt, indptr, indices)
+                arc = v if changed else _arc(v, nxt, indptr, indices)  # expiry: the announced edge
                 sent[a] += 1
-                nr = 0
+                nr = np.int64(0)
                 for r in range(kcur):
                     if r != a and alive[r]:
                         rbuf[nr] = r
@@ -387,7 +418,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 else:
                     if has_range:
                         sx, sy = _position(leg, a, t)
-                        kept = 0
+                        kept = np.int64(0)
                         for i in range(nr):
                             x, y = _position(leg, rbuf[i], t)
                             dx, dy = x - sx, y - sy
@@ -438,13 +469,22 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
         # ------------------------------------------------ depart (Engine._motion)
         gl = goal[a]
         seq += 1
-        if gl == v:
+        arc = -1
+        if gl != v:
+            if changed:  # OpenWorld._motion: the view's next hop, or wait when unreachable
+                nxt = ms_nh[cur, v, gl]
+                if nxt >= 0:
+                    arc = _arc(v, nxt, indptr, indices)
+                if arc < 0:
+                    goal[a] = v
+            else:
+                nxt, arc = next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n)
+        if arc < 0:  # wait STAY_SECONDS
             if hsize == len(ht):
                 ht, hk, hp = grow(ht, hk, hp, hsize)
             push(ht, hk, hp, hsize, t + STAY_SECONDS, make_key(ARRIVE, a, seq), v)
             hsize += 1
             continue
-        nxt, arc = next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n)
         t1 = t + lengths[arc] / speed
         if hsize == len(ht):
             ht, hk, hp = grow(ht, hk, hp, hsize)

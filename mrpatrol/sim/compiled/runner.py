@@ -9,6 +9,7 @@ import numpy as np
 
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.sim.compiled.kernel import run
+from mrpatrol.sim.compiled.mapstates import map_events, no_states, pack_states, solve
 from mrpatrol.sim.compiled.pack import pack
 from mrpatrol.sim.compiled.radio import radio_arrays, radio_stats
 from mrpatrol.sim.compiled.world import trace_fields, world_arrays
@@ -36,13 +37,20 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
              delay=float(scenario.delay), join_vertices=joins)
     radio = radio_arrays(scenario.comm, scenario.comm_params, scenario.n_agents, int(scenario.seed))
     g, net = p.graph, p.net
+    maps = no_states()
+    if map_events(events):  # the kernel overwrites these with each map state's: copies
+        maps = pack_states(solve(graph, events), scenario.strategy, params, scenario.n_agents,
+                           float(scenario.speed))
+        g = {**g, **{key: g[key].copy() for key in ("indptr", "indices", "lengths")}}
+        if "den" in net:
+            net = {**net, "den": net["den"].copy()}
     zeros2 = np.zeros((0, 0))
     out = run(p.code, g["indptr"], g["indices"], g["lengths"], g["positions"], g["nbdist"], g["direct"],
               g["hop_keys"], g["hop_vals"], g["dmat"], g["two_off"], g["two_d"], g["efeat"],
               p.team["starts"], p.team["mt"], p.team["pcg"], p.fpar, p.ipar,
               net.get("neurons", zeros2), net.get("f1", zeros2), net.get("f2", zeros2),
               net.get("ecc", np.zeros(0)), net.get("den", np.zeros(0)), net.get("factors", np.zeros(0)),
-              ev_t, ev_arg, ev_kind, *radio,
+              ev_t, ev_arg, ev_kind, *radio, *maps,
               _capacity(graph, scenario.n_agents + len(joins), scenario.duration, scenario.speed))
     vt, va, vv, vg, la, ls, le, lf, lt, sent, delivered, lost = out
     extra: dict[str, Any] = {}

@@ -5,10 +5,11 @@ walk with any of their parameters (except SUNS's long-range single-robot step, w
 vectorised numpy inference goes through BLAS, and MNS's on graphs above the dense-matrix
 limit); loss per recipient or per message, range and delay; the radio models
 ``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing (``fail`` and
-``attrition`` events, with or without ``announce``) and joining. Everything else — a
-strategy registered by a third party or replaced under a built-in name, speed noise, map
-events, ``line_of_sight``, any Scenario field this module does not know set away from its
-default (options added after it) — runs on the Python engine.
+``attrition`` events, with or without ``announce``) and joining; map events under global
+knowledge for CR, SEBS and the random walk (:func:`_map_reason`). Everything else — a
+strategy registered by a third party or replaced under a built-in name, speed noise, other
+map events, ``line_of_sight``, any Scenario field this module does not know set away from
+its default (options added after it) — runs on the Python engine.
 """
 
 from __future__ import annotations
@@ -34,7 +35,9 @@ HANDLED_FIELDS = frozenset({
     "speed_noise", "events", "comm", "comm_params",
 })
 #: world events the kernel applies (:mod:`mrpatrol.sim.compiled.world`)
-COMPILED_EVENTS = ("fail", "attrition", "join")
+COMPILED_EVENTS = ("fail", "attrition", "join", "close", "open", "slow")
+#: strategies that run map events compiled (their decisions read only the map's CSR)
+MAP_EVENT_STRATEGIES = ("random", "cr", "sebs")
 #: radio models the kernel replays (:mod:`mrpatrol.sim.compiled.radio`)
 COMPILED_COMM = ("ideal", "gilbert_elliott", "path_loss")
 #: strategy parameters the kernel implements, per strategy (any other must be at its default:
@@ -80,7 +83,7 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
         if ev.kind not in COMPILED_EVENTS:
             return (f"world event events[{i}] ({ev.kind}) is not compiled (compiled: "
                     f"{', '.join(COMPILED_EVENTS)})")
-    why = _comm_reason(scenario)
+    why = _comm_reason(scenario) or _map_reason(scenario, graph)
     if why is not None:
         return why
     fields = type(scenario).model_fields
@@ -91,6 +94,33 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
         return f"more than {MAX_AGENTS} robots"
     if name in ("mns", "suns"):
         return _neural_reason(scenario, graph, params)
+    return None
+
+
+def _map_reason(scenario: Any, graph: PatrolGraph) -> str | None:
+    from mrpatrol.sim.compiled import mapstates
+
+    if not any(ev.kind in mapstates.MAP_KINDS for ev in scenario.events):
+        return None
+    what = "map events (close/open/slow)"
+    if scenario.strategy not in MAP_EVENT_STRATEGIES:
+        return (f"{what} with {scenario.strategy!r} are not compiled "
+                f"(compiled: {', '.join(MAP_EVENT_STRATEGIES)})")
+    if scenario.graph_knowledge != "global":
+        return f"{what} with graph_knowledge={scenario.graph_knowledge!r} are not compiled (only 'global')"
+    if scenario.comm != "ideal":
+        return f"{what} with the comm model {scenario.comm!r} are not compiled"
+    n = graph.n_vertices
+    if not graph.paths.dense or n > mapstates.MAX_MAP_VERTICES:
+        return f"{what} on a map above {mapstates.MAX_MAP_VERTICES} vertices are not compiled"
+    from mrpatrol.sim.events import prepare_events
+
+    events = prepare_events(scenario.events, graph, scenario.n_agents, scenario.duration, scenario.seed)
+    if (1 + len(mapstates.map_events(events))) * n * n > mapstates.MAX_TABLE_ENTRIES:
+        return f"{what}: too many map states for the compiled tables"
+    if mapstates.solve(graph, events).ambiguous >= 0:
+        return (f"{what}: a map state's shortest-path ties depend on when the engine solves it "
+                "(ShortestPaths.derive), not compiled")
     return None
 
 

@@ -24,16 +24,29 @@ from typing import Any
 
 import numpy as np
 
-#: kinds of the kernel's world events
-EV_FAIL, EV_FAIL_ANNOUNCE, EV_JOIN = 0, 1, 2
+#: kinds of the kernel's world events (:data:`EV_MAP`: a map event, :mod:`.mapstates`)
+EV_FAIL, EV_FAIL_ANNOUNCE, EV_JOIN, EV_MAP = 0, 1, 2, 3
 
 
 def world_arrays(events: Sequence[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
-    """``(times, kinds, arguments, join vertices)`` of the concrete ``events`` (fails and joins)."""
+    """``(times, kinds, arguments, join vertices)`` of the concrete ``events``: the argument
+    is the robot that fails, the vertex a robot joins at, or the map event's rank."""
     times = np.array([float(e.at) for e in events], dtype=np.float64)
-    kinds = np.array([EV_JOIN if e.kind == "join" else EV_FAIL_ANNOUNCE if e.announce else EV_FAIL
-                      for e in events], dtype=np.int64)
-    args = np.array([int(e.vertex) if e.kind == "join" else int(e.robot) for e in events], dtype=np.int64)
+    kinds, args = [], []
+    n_map = 0
+    for e in events:
+        if e.kind == "join":
+            kinds.append(EV_JOIN)
+            args.append(int(e.vertex))
+        elif e.kind == "fail":
+            kinds.append(EV_FAIL_ANNOUNCE if e.announce else EV_FAIL)
+            args.append(int(e.robot))
+        else:
+            kinds.append(EV_MAP)
+            args.append(n_map)
+            n_map += 1
+    kinds = np.array(kinds, dtype=np.int64)
+    args = np.array(args, dtype=np.int64)
     joins = [int(e.vertex) for e in events if e.kind == "join"]
     return times, kinds, args, joins
 

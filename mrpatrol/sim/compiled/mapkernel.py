@@ -1,0 +1,145 @@
+"""The kernel's side of map events (:mod:`.mapstates` packs the states): loading a map
+state into the working arrays, ``OpenWorld._turn_back_if_on``, and ``IntentExpiry`` on a
+changed map. After the first change an intention slot's ``sarc`` holds the announced
+edge's start vertex instead of its arc (the arcs of the views differ), and a lifetime is
+that edge's length in the current view, or the view's distance when the edge is closed,
+as ``IntentExpiry.lifetime`` computes it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mrpatrol.sim.compiled.heap import ARRIVE, grow, make_key, push
+
+
+@njit(cache=True, nogil=True)
+def load_state(s, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den):
+    """Copy state ``s``'s CSR (and SEBS's denominators) into the working arrays."""
+    for v in range(len(indptr)):  # plain loops: cheaper to compile than slice assignments
+        indptr[v] = ms_indptr[s, v]
+    lo = ms_off[s]
+    for p in range(ms_off[s + 1] - lo):
+        indices[p] = ms_indices[lo + p]
+        lengths[p] = ms_lengths[lo + p]
+        if len(den):
+            den[p] = ms_den[lo + p]
+
+
+@njit(cache=True, nogil=True)
+def slots_to_vertices(sarc, indptr):
+    """The first change: each held slot's arc (of the map) → the arc's start vertex."""
+    for r in range(sarc.shape[0]):
+        for s in range(sarc.shape[1]):
+            arc = sarc[r, s]
+            if arc >= 0:
+                v = 0
+                while indptr[v + 1] <= arc:
+                    v += 1
+                sarc[r, s] = v
+
+
+@njit(cache=True, nogil=True)
+def turn_back(t, eu, ev, kcur, alive, lastleg, ls, le, lf, lt, track_legs, leg, positions, ht, hk, hp,
+              hsize, seq):
+    """``OpenWorld._turn_back_if_on`` for every alive robot, in id order, when edge
+    ``(eu, ev)`` closes at ``t``: a robot on it goes back to the vertex it came from,
+    ``t − t_departure`` later (its arrival replaced; its Trace leg becomes one from that
+    vertex to itself; its comm leg runs from where it is). Returns the heap and ``seq``."""
+    for b in range(kcur):
+        i = lastleg[b]
+        if not alive[b] or i < 0 or not le[i] > t:
+            continue
+        u, w = lf[i], lt[i]
+        if not (min(u, w) == eu and max(u, w) == ev):
+            continue
+        t0 = ls[i]
+        if track_legs:
+            f = (t - t0) / (le[i] - t0)
+            x0, y0, x1, y1 = positions[u, 0], positions[u, 1], positions[w, 0], positions[w, 1]
+            leg[b, 0], leg[b, 1] = t, t + (t - t0)
+            leg[b, 2], leg[b, 3] = x0 + f * (x1 - x0), y0 + f * (y1 - y0)
+            leg[b, 4], leg[b, 5] = x0, y0
+        le[i] = t + (t - t0)
+        lt[i] = u
+        hsize = drop_arrivals(b, ht, hk, hp, hsize)
+        seq += 1
+        if hsize == len(ht):
+            ht, hk, hp = grow(ht, hk, hp, hsize)
+        push(ht, hk, hp, hsize, t + (t - t0), make_key(ARRIVE, b, seq), u)
+        hsize += 1
+    return ht, hk, hp, hsize, seq
+
+
+@njit(cache=True, nogil=True)
+def drop_arrivals(b, ht, hk, hp, hsize):
+    """Remove robot ``b``'s arrival entries and restore the heap order; the new size."""
+    j = 0
+    for i in range(hsize):
+        if ((hk[i] >> 40) & ((1 << 21) - 1)) == b and (hk[i] >> 61) == ARRIVE:
+            continue
+        ht[j], hk[j], hp[j] = ht[i], hk[i], hp[i]
+        j += 1
+    for i in range(j // 2 - 1, -1, -1):  # heapify
+        x_t, x_k, x_p = ht[i], hk[i], hp[i]
+        c = i
+        while True:
+            ch = 2 * c + 1
+            if ch >= j:
+                break
+            if ch + 1 < j and (ht[ch + 1] < ht[ch] or (ht[ch + 1] == ht[ch] and hk[ch + 1] < hk[ch])):
+                ch += 1
+            if ht[ch] < x_t or (ht[ch] == x_t and hk[ch] < x_k):
+                ht[c], hk[c], hp[c] = ht[ch], hk[ch], hp[ch]
+                c = ch
+            else:
+                break
+        ht[c], hk[c], hp[c] = x_t, x_k, x_p
+    return j
+
+
+@njit(cache=True, nogil=True)
+def expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dist, ttl, bound, speed, a, t):
+    """``IntentExpiry.expire`` for robot ``a`` on a changed map (see the module notes)."""
+    if t <= next_check[a]:
+        return
+    k = deliv.shape[1]
+    oldest = np.inf
+    for s in range(k):
+        if deliv[a, s] < oldest:
+            oldest = deliv[a, s]
+    if oldest == np.inf:
+        return
+    if t - oldest <= bound:
+        next_check[a] = oldest + bound
+        return
+    for s in range(k):
+        d = deliv[a, s]
+        if d == np.inf:
+            continue
+        nxt = intent[a, s]
+        if nxt < 0:
+            deliv[a, s] = np.inf
+            continue
+        age = t - d
+        if age > bound:
+            reached = sarc[a, s]
+            length = np.inf
+            found = False
+            for p in range(indptr[reached], indptr[reached + 1]):
+                if indices[p] == nxt:
+                    length = lengths[p]
+                    found = True
+                    break
+            if not found:
+                length = dist[reached, nxt]
+            tau = length / speed if math.isfinite(length) else 1.0
+            life = ttl * (tau if tau > 1.0 else 1.0)
+            if age > life:
+                cnt[a, nxt] -= 1
+                intent[a, s] = -1
+                deliv[a, s] = np.inf
+    next_check[a] = -np.inf

@@ -12,7 +12,9 @@ Modules: :mod:`.support` (what is covered), :mod:`.pack` (arrays from the graph,
 strategy), :mod:`.kernel` (the event loop), :mod:`.decide` (the strategies; CBLS in
 :mod:`.decide_cbls`), DTAP's own loop (:mod:`.kernel_dtap`, :mod:`.decide_dtap`,
 :mod:`.run_dtap`), :mod:`.heap`, :mod:`.rng` (MT19937 and PCG64), :mod:`.dijkstra`,
-:mod:`.cachedir`, :mod:`.runner`.
+:mod:`.cachedir`, :mod:`.runner`; for open-world runs and the realism radio models
+:mod:`.world` (fails, sign-offs, joins), :mod:`.mapstates` and :mod:`.mapkernel` (map
+events), :mod:`.bus` and :mod:`.radio`.
 """
 
 from __future__ import annotations

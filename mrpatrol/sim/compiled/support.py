@@ -1,19 +1,22 @@
 """Which scenarios the compiled engine runs, and why not the others (one line each).
 
 Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS, CBLS, DTAP (its
-own loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit) and random walk with any
-of their parameters (except SUNS's long-range single-robot step, whose vectorised numpy
-inference goes through BLAS, and MNS's on graphs above the dense-matrix limit); loss per
-recipient or per message, range and delay; robots failing (``fail`` and ``attrition``
-events without ``announce``). Everything else — a strategy registered by a
-third party or replaced under a built-in name, speed noise, other events and sign-offs,
-any Scenario field this module does not know set away from its default
-(options added after it) — runs on the Python engine.
+own loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit; robot fails without
+``announce`` and the ideal radio only) and random walk with any of their parameters (except
+SUNS's long-range single-robot step, whose vectorised numpy inference goes through BLAS, and
+MNS's on graphs above the dense-matrix limit); loss per recipient or per message, range and
+delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing
+(``fail`` and ``attrition`` events, with or without ``announce``) and joining; map events
+under global knowledge for CR, SEBS and the random walk (:func:`_map_reason`). Everything
+else — a strategy registered by a third party or replaced under a built-in name, speed
+noise, other map events, ``line_of_sight``, any Scenario field this module does not know
+set away from its default (options added after it) — runs on the Python engine.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import sys
 from typing import Any
 
 from mrpatrol.graph.core import PatrolGraph
@@ -32,8 +35,14 @@ SUPPORTED = {
 HANDLED_FIELDS = frozenset({
     "map", "strategy", "params", "n_agents", "starts", "poses_file", "loss", "loss_mode",
     "comm_range", "delay", "speed", "duration", "seed", "engine", "graph_knowledge",
-    "speed_noise", "events",
+    "speed_noise", "events", "comm", "comm_params",
 })
+#: world events the kernel applies (:mod:`mrpatrol.sim.compiled.world`)
+COMPILED_EVENTS = ("fail", "attrition", "join", "close", "open", "slow")
+#: strategies that run map events compiled (their decisions read only the map's CSR)
+MAP_EVENT_STRATEGIES = ("random", "cr", "sebs")
+#: radio models the kernel replays (:mod:`mrpatrol.sim.compiled.radio`)
+COMPILED_COMM = ("ideal", "gilbert_elliott", "path_loss")
 #: strategy parameters the kernel implements, per strategy (any other must be at its default:
 #: options added after it, e.g. ``share_idleness_log``, run on the Python engine)
 COMPILED_PARAMS = {
@@ -77,19 +86,65 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
     if why is not None:
         return why
     for i, ev in enumerate(scenario.events):
-        if ev.kind not in ("fail", "attrition") or getattr(ev, "announce", False):
-            what = f"{ev.kind} with announce" if ev.kind in ("fail", "attrition") else ev.kind
-            return f"world event events[{i}] ({what}) is not compiled (only fails without announce are)"
+        if ev.kind not in COMPILED_EVENTS:
+            return (f"world event events[{i}] ({ev.kind}) is not compiled (compiled: "
+                    f"{', '.join(COMPILED_EVENTS)})")
+    why = _comm_reason(scenario) or _map_reason(scenario, graph)
+    if why is not None:
+        return why
     fields = type(scenario).model_fields
     for f, info in fields.items():
         if f not in HANDLED_FIELDS and getattr(scenario, f) != info.get_default(call_default_factory=True):
             return f"scenario field {f!r} is not compiled"
-    if scenario.n_agents > MAX_AGENTS:
+    if scenario.n_agents + sum(ev.kind == "join" for ev in scenario.events) > MAX_AGENTS:
         return f"more than {MAX_AGENTS} robots"
     if name in ("mns", "suns"):
         return _neural_reason(scenario, graph, params)
     if name == "dtap":
-        return _dtap_reason(graph)
+        return _dtap_reason(scenario, graph)
+    if name == "cbls" and any(ev.kind == "join" for ev in scenario.events):
+        return "CBLS with robots joining is not compiled"
+    return None
+
+
+def _map_reason(scenario: Any, graph: PatrolGraph) -> str | None:
+    from mrpatrol.sim.compiled import mapstates
+
+    if not any(ev.kind in mapstates.MAP_KINDS for ev in scenario.events):
+        return None
+    what = "map events (close/open/slow)"
+    if scenario.strategy not in MAP_EVENT_STRATEGIES:
+        return (f"{what} with {scenario.strategy!r} are not compiled "
+                f"(compiled: {', '.join(MAP_EVENT_STRATEGIES)})")
+    if scenario.graph_knowledge != "global":
+        return f"{what} with graph_knowledge={scenario.graph_knowledge!r} are not compiled (only 'global')"
+    if scenario.comm != "ideal":
+        return f"{what} with the comm model {scenario.comm!r} are not compiled"
+    n = graph.n_vertices
+    if not graph.paths.dense or n > mapstates.MAX_MAP_VERTICES:
+        return f"{what} on a map above {mapstates.MAX_MAP_VERTICES} vertices are not compiled"
+    from mrpatrol.sim.events import prepare_events
+
+    events = prepare_events(scenario.events, graph, scenario.n_agents, scenario.duration, scenario.seed)
+    if (1 + len(mapstates.map_events(events))) * n * n > mapstates.MAX_TABLE_ENTRIES:
+        return f"{what}: too many map states for the compiled tables"
+    if mapstates.solve(graph, events).ambiguous >= 0:
+        return (f"{what}: a map state's shortest-path ties depend on when the engine solves it "
+                "(ShortestPaths.derive), not compiled")
+    return None
+
+
+def _comm_reason(scenario: Any) -> str | None:
+    comm = scenario.comm
+    if comm not in COMPILED_COMM:
+        return f"comm model {comm!r} is not compiled (compiled: {', '.join(COMPILED_COMM)})"
+    if comm == "ideal":
+        return None if not scenario.comm_params else "comm_params without a comm model is not compiled"
+    if any(ev.kind == "join" for ev in scenario.events):
+        return f"comm model {comm!r} with robots joining is not compiled"
+    if comm == "path_loss" and sys.version_info[:2] != (3, 11):
+        return (f"comm model 'path_loss' on Python {sys.version_info[0]}.{sys.version_info[1]} is not "
+                "compiled (its distances replay CPython 3.11's math.hypot)")
     return None
 
 
@@ -104,9 +159,18 @@ def _params_reason(name: str, p: Any) -> str | None:
     return None
 
 
-def _dtap_reason(graph: PatrolGraph) -> str | None:
-    """DTAP (:mod:`.kernel_dtap`) reads dense cost and hop tables of a connected map."""
+def _dtap_reason(scenario: Any, graph: PatrolGraph) -> str | None:
+    """DTAP (:mod:`.kernel_dtap`) reads dense cost and hop tables of a connected map; its
+    loop knows robot fails without a sign-off and the ideal radio only."""
     from mrpatrol.strategies.open_world import is_cut
+
+    for i, ev in enumerate(scenario.events):
+        if ev.kind not in ("fail", "attrition") or getattr(ev, "announce", False):
+            what = f"{ev.kind} with announce" if ev.kind in ("fail", "attrition") else ev.kind
+            return (f"DTAP with world event events[{i}] ({what}) is not compiled "
+                    "(only fails without announce are)")
+    if scenario.comm != "ideal":
+        return f"DTAP with the comm model {scenario.comm!r} is not compiled"
 
     if not graph.paths.dense:
         return "DTAP on a graph above the dense-matrix limit is not compiled"

@@ -9,6 +9,10 @@ one core each). Goals on the 2-core machine: paper-main ≤ 15 min, paper-comm �
 ``--strategies suns,mns`` and ``--limit N`` run a subset (e.g. while a strategy is not
 available); the printed per-run averages then let one estimate the full preset.
 
+CPU seconds (less noisy than wall time on a shared machine): this process's, and its
+worker processes' (read from /proc every 0.2 s while the sweep runs, Linux only), in
+total and per run.
+
 Usage: python bench/sweep_speed.py [--presets paper-main,paper-comm] [--strategies suns,mns]
        [--limit N] [--workers N] [--shared ../shared] [--out DIR] [--keep]
 """
@@ -19,10 +23,60 @@ import argparse
 import os
 import shutil
 import tempfile
+import threading
 import time
 from pathlib import Path
 
 GOALS = {"paper-main": 15 * 60, "paper-comm": 5 * 60}
+
+
+class DescendantCPU:
+    """Polls the CPU seconds of this process's descendants (the worker pool, the fork
+    server) from /proc while a sweep runs; ``seconds`` is their sum (last seen value of
+    each process, so at most one poll interval is missed per process)."""
+
+    def __init__(self, interval: float = 0.2) -> None:
+        self.interval, self.seen, self._stop = interval, {}, threading.Event()
+        self._tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+        self._thread = threading.Thread(target=self._poll, daemon=True)
+
+    def __enter__(self) -> DescendantCPU:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _children(self, pid: int) -> list[int]:
+        out = []
+        try:
+            for task in os.listdir(f"/proc/{pid}/task"):
+                with open(f"/proc/{pid}/task/{task}/children") as fh:
+                    out += [int(c) for c in fh.read().split()]
+        except OSError:
+            pass
+        return out
+
+    def _sample(self) -> None:
+        todo = self._children(os.getpid())
+        while todo:
+            pid = todo.pop()
+            try:
+                with open(f"/proc/{pid}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+                self.seen[pid] = (int(fields[11]) + int(fields[12])) / self._tick
+            except (OSError, IndexError, ValueError):
+                continue
+            todo += self._children(pid)
+
+    def _poll(self) -> None:
+        while not self._stop.wait(self.interval):
+            self._sample()
+
+    @property
+    def seconds(self) -> float:
+        return sum(self.seen.values())
 
 
 def main() -> None:
@@ -50,14 +104,19 @@ def main() -> None:
             spec = spec.only_strategies(args.strategies.split(","))
         out = root / name
         shutil.rmtree(out, ignore_errors=True)
-        t0 = time.perf_counter()
-        report = run_sweep(spec, out, executor, limit=args.limit)
-        wall = time.perf_counter() - t0
+        t0, c0 = time.perf_counter(), time.process_time()
+        with DescendantCPU() as workers:
+            report = run_sweep(spec, out, executor, limit=args.limit)
+        wall, parent_cpu = time.perf_counter() - t0, time.process_time() - c0
         df = load_results(out)
         ok = df[df["error"].isna()]
         full = report.planned
         print(f"\n## {name}: {report.ran} of {full} runs in {wall:.1f} s wall "
               f"({report.failed} failed); goal for all {full}: ≤ {GOALS.get(name, 0) / 60:.0f} min")
+        cpu = parent_cpu + workers.seconds
+        print(f"CPU {cpu:.1f} s = {parent_cpu:.1f} s this process + {workers.seconds:.1f} s workers; "
+              f"{1000 * cpu / max(report.ran, 1):.2f} ms CPU per run; load now "
+              f"{os.getloadavg()[0]:.2f}")
         per_run = ok["wall_seconds"].mean()
         print(f"mean {per_run:.3f} s per run (one core); all {full} runs on {executor.workers} cores "
               f"≈ {per_run * full / executor.workers / 60:.1f} min if the mix is representative")

@@ -3,12 +3,15 @@
 The parent process is the only writer: for every finished run it saves the Trace (if
 asked) and then the row, so a row on disk always means a complete run. A run paired with
 a fresh-team baseline is one task; its baseline's row is written first, so a stored run
-row means both are done (a stored baseline alone is simulated again with its run).
+row means both are done (a stored baseline alone is simulated again with its run). The
+writes happen on a few threads of the parent (:mod:`.writer`), one job per finished task
+in that order, while the parent collects the next results.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -18,6 +21,7 @@ from .expand import PlannedRun, baselines, plan
 from .runner import RunOutcome, RunTask
 from .spec import SweepSpec
 from .store import ResultStore, load_results
+from .writer import RowWriter
 
 
 class SweepProgress(Protocol):
@@ -118,23 +122,34 @@ def run_sweep(spec: SweepSpec, out: str | Path, executor: Executor | None = None
         tasks = [_task(r, keep) for r in todo]
         if progress is not None:
             progress.start(len(tasks))
-        for outcome in executor.run(tasks):
-            if outcome.baseline is not None and outcome.baseline.row["scenario_id"] not in main_ids:
-                _store(store, outcome.baseline, report)
-            _store(store, outcome, report)
-            if progress is not None:
-                progress.advance(outcome)
+        with RowWriter() as writer:
+            for outcome in executor.run(tasks):
+                todo = [outcome]
+                if outcome.baseline is not None and outcome.baseline.row["scenario_id"] not in main_ids:
+                    todo.insert(0, outcome.baseline)
+                for o in todo:
+                    _count(o, report)
+                writer.submit(_writes(store, todo))
+                if progress is not None:
+                    progress.advance(outcome)
     ids = {r.scenario_id for r in runs} | {b.scenario_id for b in fresh}
     report.failed_before = _failed_before(out, ids & done)
     report.wall_seconds = time.perf_counter() - t0
     return report
 
 
-def _store(store: ResultStore, outcome: RunOutcome, report: SweepReport) -> None:
-    """Write one outcome's trace (if any) and row; count it in ``report``."""
-    if outcome.trace is not None:
-        store.save_trace(outcome.row["scenario_id"], outcome.trace)
-    store.write_row(outcome.row)
+def _writes(store: ResultStore, outcomes: list[RunOutcome]) -> Callable[[], None]:
+    """The job that writes ``outcomes``' traces (if any) and rows, in that order."""
+    def job() -> None:
+        for outcome in outcomes:
+            if outcome.trace is not None:
+                store.save_trace(outcome.row["scenario_id"], outcome.trace)
+            store.write_row(outcome.row)
+    return job
+
+
+def _count(outcome: RunOutcome, report: SweepReport) -> None:
+    """Count one outcome in ``report``."""
     report.ran += 1
     if outcome.failed:
         report.failed += 1

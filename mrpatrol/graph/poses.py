@@ -18,14 +18,37 @@ from mrpatrol.graph.core import PatrolGraph
 POSES_FILE = "initial_poses.txt"
 
 
+#: parsed poses files by their text: a sweep worker parses each file once (see read_initial_poses)
+_CACHE: dict[str, dict[str, str]] = {}
+_CACHE_MAX = 8
+
+
 def read_initial_poses(path: str | Path) -> dict[str, str]:
-    """All raw entries of an ``initial_poses.txt`` file, keyed in lower case."""
+    """All raw entries of an ``initial_poses.txt`` file, keyed in lower case.
+
+    The file is read every time but parsed once per process and content (the parse is
+    what costs, about 2 ms for the paper's file): the cache is keyed by the text itself,
+    so an edited file is parsed again. Returns a fresh dict (the cache cannot be changed
+    through it).
+    """
     p = Path(path)
-    parser = configparser.ConfigParser()
     try:
-        parser.read_string(p.read_text(encoding="utf-8"), source=str(p))
+        text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise MapError(p, f"cannot read poses file: {exc}") from None
+    entries = _CACHE.get(text)
+    if entries is None:
+        entries = _parse_poses(text, p)
+        if len(_CACHE) >= _CACHE_MAX:
+            _CACHE.clear()
+        _CACHE[text] = entries
+    return dict(entries)
+
+
+def _parse_poses(text: str, p: Path) -> dict[str, str]:
+    parser = configparser.ConfigParser()
+    try:
+        parser.read_string(text, source=str(p))
     except configparser.Error as exc:
         raise MapError(p, f"invalid poses file: {str(exc).splitlines()[0]}") from None
     return {key.lower(): raw for section in parser.sections()

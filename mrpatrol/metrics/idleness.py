@@ -156,11 +156,21 @@ def worst_idleness(mat: np.ndarray, warmup: float = 0.0) -> float:
     return float(_window(mat, warmup).max())
 
 
+def _by_vertex(t: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``np.lexsort((t, v))``: the visits ordered by vertex, then time, then index.
+
+    Traces list their visits in time order, and then a stable sort by vertex alone gives
+    the very same permutation, several times faster; other inputs take the lexsort."""
+    if len(t) < 2 or bool(np.all(t[1:] >= t[:-1])):
+        return np.argsort(v, kind="stable")
+    return np.lexsort((t, v))
+
+
 def _gaps(trace: Trace) -> tuple[np.ndarray, np.ndarray]:
     """Gaps between successive visits of each vertex, and the vertex of each gap."""
     keep = trace.visit_time <= trace.duration
     t, v = trace.visit_time[keep], trace.visit_vertex[keep]
-    order = np.lexsort((t, v))
+    order = _by_vertex(t, v)
     t, v = t[order], v[order]
     same = v[1:] == v[:-1]
     return np.diff(t)[same], v[1:][same]
@@ -266,9 +276,14 @@ def first_cover_time(trace: Trace) -> float:
     30.0
     """
     t, v = trace.visit_time, trace.visit_vertex
-    first = np.full(trace.n_vertices, np.inf)
-    np.minimum.at(first, v, t)
-    return float(first.max())
+    # the earliest visit of each vertex: the first of its group in (vertex, time) order
+    order = _by_vertex(t, v)
+    vs = v[order]
+    head = np.ones(len(vs), dtype=bool)
+    head[1:] = vs[1:] != vs[:-1]
+    if int(head.sum()) < trace.n_vertices:  # some vertex never visited
+        return math.inf
+    return float(t[order][head].max())
 
 
 def sample_segments(trace: Trace, start: int) -> tuple[np.ndarray, ...]:
@@ -372,9 +387,12 @@ def summary(trace: Trace, mat: np.ndarray | None = None, warmup: float = 0.0,
     if mat is None and size <= min(MATRIX_SUMMARY_BYTES, budget.memory_limit()):
         mat = idleness_matrix(trace)
     if mat is not None:
+        # mean_max_idleness and worst_idleness from one pass: the largest sample is the
+        # largest per-vertex maximum (max is exact)
+        peak = _window(mat, warmup).max(axis=0)
         idle = {"mean_idleness": mean_idleness(mat, warmup),
-                "mean_max_idleness": mean_max_idleness(mat, warmup),
-                "worst_idleness": worst_idleness(mat, warmup)}
+                "mean_max_idleness": float(peak.mean(dtype=np.float64)),
+                "worst_idleness": float(peak.max())}
     else:
         idle = sampled_stats(trace, warmup)
     iv = interval_stats(trace)

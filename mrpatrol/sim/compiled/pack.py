@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import random
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -94,6 +95,29 @@ def graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, n
     return out
 
 
+def cached_graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, np.ndarray]:
+    """:func:`graph_arrays`, computed once per graph (and strategy code and dense flag) in a
+    process: a sweep worker runs many scenarios on each map.
+
+    Kept in :meth:`PatrolGraph.cache` under a key naming the graph's array objects, and
+    used only while those arrays are read-only (as :class:`PatrolGraph` makes them): a
+    graph given new arrays, or arrays made writable, gets fresh tables. The kernel never
+    writes the graph's arrays (tests/test_compiled_pack_cache.py checks it), so runs
+    share them; the returned dict is a new one each call.
+    """
+    arrays = (graph.indptr, graph.indices, graph.lengths, graph.positions)
+    if any(a.flags.writeable for a in arrays):
+        return graph_arrays(graph, code, need_dense)
+    key = f"compiled_graph_arrays:{code}:{int(need_dense)}"
+    held = graph.cache(key, lambda: [])
+    for owner, tables in held:
+        if len(owner) == len(arrays) and all(a is b for a, b in zip(owner, arrays, strict=True)):
+            return dict(tables)
+    tables = graph_arrays(graph, code, need_dense)
+    held[:] = [(arrays, tables)]
+    return dict(tables)
+
+
 def _hop_table(graph: PatrolGraph, indptr: np.ndarray, indices: np.ndarray,
                direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Next hops ``(u, goal) → vertex`` along the routes of the arcs whose direct edge is
@@ -134,12 +158,24 @@ def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
 
 
 def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.ndarray]:
-    """The engine's random streams (SeedSequence spawn: motion, comm, one per robot)."""
+    """The engine's random streams (SeedSequence spawn: motion, comm, one per robot).
+
+    The streams' start states depend on ``(n_agents, seed)`` only and are kept per process
+    (a sweep repeats each seed for every strategy and loss); the kernel advances the states
+    in place, so every call returns fresh copies."""
+    mt, pcg = _streams(n_agents, seed)
+    return {"starts": np.asarray(starts, dtype=np.int64), "mt": mt.copy(), "pcg": pcg.copy()}
+
+
+@lru_cache(maxsize=256)
+def _streams(n_agents: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     ss = np.random.SeedSequence(seed)
     _motion_ss, comm_ss, *agent_ss = ss.spawn(2 + n_agents)
     mt = mt_state(random.Random(int(comm_ss.generate_state(1)[0])))
     pcg = np.stack([pcg_state(np.random.default_rng(s)) for s in agent_ss])
-    return {"starts": np.asarray(starts, dtype=np.int64), "mt": mt, "pcg": pcg}
+    mt.setflags(write=False)
+    pcg.setflags(write=False)
+    return mt, pcg
 
 
 # indices into fpar / ipar
@@ -171,7 +207,7 @@ def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: 
         if ttl is not None:
             shortest = float(graph.lengths.min()) / float(speed)
             fpar[F_TTL], fpar[F_BOUND] = ttl, ttl * max(1.0, shortest)
-    g = graph_arrays(graph, code, need_dense)
+    g = cached_graph_arrays(graph, code, need_dense)
     if code == SEBS:
         net = _sebs(graph, params, n_agents, fpar)
     if code in (MNS, SUNS):

@@ -1,0 +1,122 @@
+"""What removed the per-run overhead of sweeps (issue 16) changes no result.
+
+* ``read_initial_poses`` parses each file once per process: an edited file is parsed
+  again, and a caller changing the returned dict does not change the next one.
+* :class:`~mrpatrol.experiments.writer.RowWriter` (rows written on threads): every job
+  runs, the first failure is raised, and a sweep whose row write fails stops with it.
+* the metrics' sort of visits by vertex (a stable sort when the visits are in time
+  order) equals ``np.lexsort``, and ``first_cover_time`` equals ``np.minimum.at``.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mrpatrol import generators, metrics
+from mrpatrol.errors import MrpatrolError
+from mrpatrol.experiments import parse_spec, run_sweep
+from mrpatrol.experiments.executors import LocalExecutor
+from mrpatrol.experiments.store import ResultStore, load_results
+from mrpatrol.experiments.writer import RowWriter
+from mrpatrol.graph.poses import read_initial_poses
+from mrpatrol.io.outputs import OutputError
+from mrpatrol.metrics.idleness import _by_vertex
+from mrpatrol.sim.trace import Trace
+
+POSES = "[InitialPoses]\ngrid_2 = [1.0, 2.0, 3.0, 4.0]\n"
+
+
+def test_poses_file_edited_between_reads_is_parsed_again(tmp_path) -> None:
+    p = tmp_path / "initial_poses.txt"
+    p.write_text(POSES)
+    first = read_initial_poses(p)
+    assert first == {"grid_2": "[1.0, 2.0, 3.0, 4.0]"}
+    first["grid_2"] = "changed by the caller"
+    assert read_initial_poses(p)["grid_2"] == "[1.0, 2.0, 3.0, 4.0]", \
+        "changing a returned dict changed the cached entries"
+    p.write_text(POSES.replace("4.0", "5.0"))  # same size, same second: only the text differs
+    assert read_initial_poses(p)["grid_2"] == "[1.0, 2.0, 3.0, 5.0]", "an edited file was not parsed again"
+
+
+def test_poses_file_that_becomes_invalid_is_refused(tmp_path) -> None:
+    p = tmp_path / "initial_poses.txt"
+    p.write_text(POSES)
+    read_initial_poses(p)
+    p.write_text("grid_2 = [1, 2]\n")  # no section header
+    with pytest.raises(MrpatrolError, match="invalid poses file"):
+        read_initial_poses(p)
+
+
+def test_row_writer_runs_every_job_and_raises_the_first_failure() -> None:
+    done: list[int] = []
+    lock = threading.Lock()
+
+    def job(i: int):
+        def run() -> None:
+            with lock:
+                done.append(i)
+        return run
+
+    with RowWriter(threads=3, max_pending=4) as w:
+        for i in range(50):
+            w.submit(job(i))
+    assert sorted(done) == list(range(50)), "a queued write did not run"
+
+    def boom() -> None:
+        raise OutputError("disk full")
+
+    w = RowWriter(threads=2)
+    w.submit(boom)
+    with pytest.raises(OutputError, match="disk full"):
+        w.close()
+
+
+def test_sweep_stops_with_the_error_of_a_failed_row_write(tmp_path, monkeypatch) -> None:
+    spec = parse_spec({"maps": ["cycle:6:5"], "strategies": ["cr"], "agents": [1, 2], "runs": 2,
+                       "duration": 60})
+
+    def full_disk(self, row):
+        raise OutputError(f"{self.results}: no space left on device")
+
+    monkeypatch.setattr(ResultStore, "write_row", full_disk)
+    with pytest.raises(OutputError, match="no space left"):
+        run_sweep(spec, tmp_path / "out", LocalExecutor(1))
+    monkeypatch.undo()
+    report = run_sweep(spec, tmp_path / "out", LocalExecutor(1))
+    assert report.ran == 4 and len(load_results(tmp_path / "out")) == 4, "the sweep did not resume"
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 400), st.integers(0, 5)), min_size=0, max_size=60),
+       st.booleans())
+def test_vertex_order_equals_lexsort(visits: list[tuple[int, int]], in_time_order: bool) -> None:
+    t = np.array([a / 4 for a, _ in visits], dtype=np.float64)  # ties in time included
+    v = np.array([b for _, b in visits], dtype=np.int32)
+    if in_time_order:
+        o = np.argsort(t, kind="stable")
+        t, v = t[o], v[o]
+    assert np.array_equal(_by_vertex(t, v), np.lexsort((t, v))), "vertex order differs from lexsort"
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 400), st.integers(0, 5)), min_size=0, max_size=60),
+       st.booleans())
+def test_first_cover_time_equals_the_earliest_visit_of_the_last_vertex(
+        visits: list[tuple[int, int]], in_time_order: bool) -> None:
+    g = generators.cycle(6, 5.0)
+    t = np.array([a / 4 for a, _ in visits], dtype=np.float64)
+    v = np.array([b for _, b in visits], dtype=np.int32)
+    if in_time_order:
+        o = np.argsort(t, kind="stable")
+        t, v = t[o], v[o]
+    trace = Trace(graph=g, n_agents=1, duration=100.0, starts=np.zeros(1, np.int32), visit_time=t,
+                  visit_agent=np.zeros(len(t), np.int32), visit_vertex=v,
+                  visit_goal=np.ones(len(t), bool))
+    first = np.full(g.n_vertices, np.inf)
+    np.minimum.at(first, v, t)
+    assert metrics.first_cover_time(trace) == float(first.max())

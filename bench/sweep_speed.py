@@ -37,6 +37,7 @@ class DescendantCPU:
 
     def __init__(self, interval: float = 0.2) -> None:
         self.interval, self.seen, self._stop = interval, {}, threading.Event()
+        self.own = 0.0
         self._tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
         self._thread = threading.Thread(target=self._poll, daemon=True)
 
@@ -73,6 +74,7 @@ class DescendantCPU:
     def _poll(self) -> None:
         while not self._stop.wait(self.interval):
             self._sample()
+        self.own = time.thread_time()  # the poller's CPU, left out of this process's
 
     @property
     def seconds(self) -> float:
@@ -107,7 +109,7 @@ def main() -> None:
         t0, c0 = time.perf_counter(), time.process_time()
         with DescendantCPU() as workers:
             report = run_sweep(spec, out, executor, limit=args.limit)
-        wall, parent_cpu = time.perf_counter() - t0, time.process_time() - c0
+        wall, parent_cpu = time.perf_counter() - t0, time.process_time() - c0 - workers.own
         df = load_results(out)
         ok = df[df["error"].isna()]
         full = report.planned

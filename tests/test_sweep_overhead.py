@@ -91,8 +91,9 @@ def test_sweep_stops_with_the_error_of_a_failed_row_write(tmp_path, monkeypatch)
     assert report.ran == 4 and len(load_results(tmp_path / "out")) == 4, "the sweep did not resume"
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 400), st.integers(0, 5)), min_size=0, max_size=60),
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 400), st.integers(0, 5) | st.integers(65530, 65540)),
+                min_size=0, max_size=60),
        st.booleans())
 def test_vertex_order_equals_lexsort(visits: list[tuple[int, int]], in_time_order: bool) -> None:
     t = np.array([a / 4 for a, _ in visits], dtype=np.float64)  # ties in time included
@@ -120,3 +121,19 @@ def test_first_cover_time_equals_the_earliest_visit_of_the_last_vertex(
     first = np.full(g.n_vertices, np.inf)
     np.minimum.at(first, v, t)
     assert metrics.first_cover_time(trace) == float(first.max())
+
+
+def test_warm_up_loads_the_compiled_path_and_never_raises(monkeypatch) -> None:
+    pytest.importorskip("numba")
+    import mrpatrol
+    from mrpatrol.experiments import warm
+    from mrpatrol.experiments.executors import PRELOAD
+
+    assert "mrpatrol.experiments.warm" in PRELOAD, "the fork server no longer loads the compiled path"
+    assert warm.warm() is True, "the warm-up did not run its compiled scenario"
+
+    def broken(*a, **k):
+        raise RuntimeError("a broken numba cache")
+
+    monkeypatch.setattr(mrpatrol, "simulate", broken)
+    assert warm.warm() is False, "a failing warm-up must be ignored, not raised"

@@ -16,6 +16,9 @@ from mrpatrol.parallel import EXECUTORS, check_executor, default_workers, run_pa
 
 from .runner import RunOutcome, RunTask, describe_error, failed_row, run_task
 
+#: imported once in the local pool's fork server; ``warm`` loads the compiled path there
+PRELOAD = ["mrpatrol.experiments.runner", "mrpatrol.experiments.warm"]
+
 __all__ = ["EXECUTORS", "DaskExecutor", "Executor", "LocalExecutor", "default_workers", "make_executor"]
 
 
@@ -35,7 +38,7 @@ class Executor:
 
     def run(self, tasks: Sequence[RunTask]) -> Iterator[RunOutcome]:
         for done in run_parallel(run_task, tasks, executor=self.kind, workers=self.workers,
-                                 scheduler=self.scheduler, preload=["mrpatrol.experiments.runner"],
+                                 scheduler=self.scheduler, preload=PRELOAD,
                                  names=[f"mrpatrol-run-{t.scenario_id}" for t in tasks]):
             if done.error is None:
                 yield done.result

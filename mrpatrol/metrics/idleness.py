@@ -160,10 +160,15 @@ def _by_vertex(t: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``np.lexsort((t, v))``: the visits ordered by vertex, then time, then index.
 
     Traces list their visits in time order, and then a stable sort by vertex alone gives
-    the very same permutation, several times faster; other inputs take the lexsort."""
-    if len(t) < 2 or bool(np.all(t[1:] >= t[:-1])):
-        return np.argsort(v, kind="stable")
-    return np.lexsort((t, v))
+    the very same permutation; with vertex ids below 2¹⁶ numpy sorts them as uint16 by
+    radix, about ten times faster than the lexsort. Other inputs take the lexsort."""
+    if len(t) < 2:
+        return np.lexsort((t, v))
+    if not bool(np.all(t[1:] >= t[:-1])):
+        return np.lexsort((t, v))
+    if 0 <= int(v.min()) and int(v.max()) < 1 << 16:
+        return np.argsort(v.astype(np.uint16), kind="stable")
+    return np.argsort(v, kind="stable")
 
 
 def _gaps(trace: Trace) -> tuple[np.ndarray, np.ndarray]:

@@ -14,10 +14,13 @@
    MNS compiled except SUNS with one robot; DTAP and CBLS always on Python), into a
    temporary directory: wall time, and the sum of per-run seconds by strategy.
 4. 10,000 vertices (random Euclidean, 1.4 edges per vertex, 2–10 m) · 100 robots · 1 h,
-   MNS: fresh process, warm cache, wall and peak memory; the Python engine for comparison.
+   MNS: fresh process, warm cache, wall and peak memory; the Python engine for comparison
+   (``--skip-python`` leaves it out). Then the same run twice more in that process: its
+   wall and CPU seconds, and the CPU seconds of pack() (graph tables cached per graph),
+   the kernel and summary() apart.
 
 Usage: python bench/compiled_speed.py [--shared ../shared] [--repeats 5] [--skip-sweep]
-       [--sweep-strategies sebs,suns,mns] [--workers N]
+       [--sweep-strategies sebs,suns,mns] [--workers N] [--skip-python]
 """
 
 from __future__ import annotations
@@ -78,13 +81,43 @@ def _child(args: argparse.Namespace) -> None:
         out["mean_idleness"] = (r.mean_idleness, p.mean_idleness)
     elif args.child == "big":
         from mrpatrol.generators import random_euclidean
+        from mrpatrol.sim.compiled import runner
 
         graph = random_euclidean(10000, 14000, 2.0, 10.0, seed=1)
         base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-        for engine in ("compiled", "python"):
+        kw = dict(strategy="mns", n_agents=100, duration=3600.0, seed=0, weights=weights)
+        for label in ("compiled", "compiled_again"):  # the first call loads the machine code
             w, c = time.perf_counter(), time.process_time()
-            r = mrpatrol.simulate(graph, strategy="mns", n_agents=100, duration=3600.0, seed=0,
-                                  weights=weights, engine=engine)
+            r = mrpatrol.simulate(graph, engine="compiled", **kw)
+            out[f"{label}_wall"], out[f"{label}_cpu"] = time.perf_counter() - w, time.process_time() - c
+            out[f"{label}_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            out[f"{label}_visits"] = r.trace.n_visits
+        # phases of a third run: pack (graph tables cached per graph now), kernel, metrics
+        phases = {"pack": 0.0, "kernel": 0.0}
+        real_pack, real_run = runner.pack, runner.run
+
+        def timed(name, fn):
+            def call(*a, **k):
+                c = time.process_time()
+                try:
+                    return fn(*a, **k)
+                finally:
+                    phases[name] += time.process_time() - c
+            return call
+
+        runner.pack, runner.run = timed("pack", real_pack), timed("kernel", real_run)
+        try:
+            r = mrpatrol.simulate(graph, engine="compiled", **kw)
+        finally:
+            runner.pack, runner.run = real_pack, real_run
+        c = time.process_time()
+        r.summary()
+        phases["summary"] = time.process_time() - c
+        out["phases_cpu"] = phases
+        engines = () if args.skip_python else ("python",)
+        for engine in engines:
+            w, c = time.perf_counter(), time.process_time()
+            r = mrpatrol.simulate(graph, engine=engine, **kw)
             out[f"{engine}_wall"], out[f"{engine}_cpu"] = time.perf_counter() - w, time.process_time() - c
             out[f"{engine}_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             out[f"{engine}_visits"] = r.trace.n_visits
@@ -128,6 +161,7 @@ def main() -> None:
     ap.add_argument("--skip-sweep", action="store_true")
     ap.add_argument("--sweep-strategies", default=None, help="subset of paper-main, e.g. sebs,suns,mns")
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--skip-python", action="store_true", help="no Python-engine run of the 10k case")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--strategy", default="mns", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -160,11 +194,16 @@ def main() -> None:
     if not args.skip_sweep:
         _sweep(args)
 
-    r = _measure(args, "big")
+    r = _measure(args, "big", *(["--skip-python"] if args.skip_python else []))
     print("\n4. 10,000 vertices · 100 robots · 1 h · MNS (fresh process, warm cache; goal ≤ 1 s)")
+    py = "" if args.skip_python else f"; python {r['python_wall']:.2f} s wall"
     print(f"   compiled {r['compiled_wall']:.2f} s wall ({r['compiled_cpu']:.2f} s CPU), "
-          f"peak {r['compiled_peak_mb']:.0f} MB; python {r['python_wall']:.2f} s wall; "
-          f"{r['compiled_visits']:,} visits")
+          f"peak {r['compiled_peak_mb']:.0f} MB (numba's code included; {r['import_mb']:.0f} MB before)"
+          f"{py}; {r['compiled_visits']:,} visits")
+    ph = r["phases_cpu"]
+    print(f"   same process, later runs: {r['compiled_again_wall']:.2f} s wall "
+          f"({r['compiled_again_cpu']:.2f} s CPU): pack {ph['pack']:.3f} s, kernel {ph['kernel']:.3f} s "
+          f"CPU; summary() after it {ph['summary']:.3f} s CPU")
 
 
 if __name__ == "__main__":

@@ -72,7 +72,7 @@ def test_writable_graph_arrays_are_never_cached() -> None:
     pos = np.array(g.positions)  # writable: the caller may change it in place
     g.positions = pos
     P.cached_graph_arrays(g, P.CR, False)
-    assert "compiled_graph_arrays:1:0" not in g.__dict__.get("_memo", {}), \
+    assert "compiled:graph_arrays" not in g.__dict__.get("_memo", {}), \
         "tables of a graph with writable arrays were cached"
     pos[0, 0] += 1.0
     b = P.cached_graph_arrays(g, P.CR, False)
@@ -90,11 +90,29 @@ def test_runs_sharing_the_cached_tables_do_not_change_them(strategy: str) -> Non
     for name in ("visit_time", "visit_vertex", "visit_agent", "leg_start", "leg_to", "messages_lost"):
         assert np.array_equal(getattr(first, name), getattr(again, name)), \
             f"{strategy}: the same run differs once the tables are cached ({name})"
-    code = P.CODES[strategy]
-    for dense in (False, True):
-        held = g.__dict__.get("_memo", {}).get(f"compiled_graph_arrays:{code}:{int(dense)}")
-        for _owner, tables in held or []:
-            assert_same_arrays(P.graph_arrays(g, code, dense), tables, f"{strategy}: tables after runs")
+    _owner, memo = g.__dict__["_memo"]["compiled:graph_arrays"]
+    assert memo, f"{strategy}: the runs did not cache their tables"
+    for (code, dense), tables in memo.items():
+        assert_same_arrays(P.graph_arrays(g, code, dense), tables, f"{strategy}: tables after runs")
+
+
+def test_cached_eccentricities_equal_fresh_searches_and_follow_new_lengths() -> None:
+    from mrpatrol.sim.compiled.dijkstra import eccentricities as searches
+
+    g = _detour(2100, 8)  # above the dense limit: compiled searches
+    vs = np.array([0, 5, 17, 2099], dtype=np.int64)
+
+    def fresh() -> np.ndarray:
+        return searches(P.plain(g.indptr, np.int64), P.plain(g.indices, np.int64),
+                        P.plain(g.lengths, np.float64), vs)
+
+    assert np.array_equal(P.eccentricities(g, vs), fresh()), "first call differs from the searches"
+    assert np.array_equal(P.eccentricities(g, vs[::-1]), fresh()[::-1]), "cached values differ or misorder"
+    assert np.array_equal(P.eccentricities(g, vs[:2]), fresh()[:2])
+    doubled = np.array(g.lengths * 2.0)
+    doubled.setflags(write=False)
+    g.lengths = doubled
+    assert np.array_equal(P.eccentricities(g, vs), fresh()), "stale eccentricities after new lengths"
 
 
 def _fresh_streams(n_agents: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -95,27 +95,36 @@ def graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, n
     return out
 
 
+def _graph_memo(graph: PatrolGraph, key: str) -> dict[Any, Any] | None:
+    """A dict kept on ``graph`` (:meth:`PatrolGraph.cache`) for what this module derives
+    from its arrays, valid while the graph holds the same read-only array objects: a
+    graph given new arrays gets an empty one; None (nothing cached) while any of its
+    arrays is writable, since they could then change in place."""
+    arrays = (graph.indptr, graph.indices, graph.lengths, graph.positions)
+    if any(a.flags.writeable for a in arrays):
+        return None
+    held = graph.cache(f"compiled:{key}", lambda: [None, {}])
+    owner = held[0]
+    if owner is None or any(a is not b for a, b in zip(owner, arrays, strict=True)):
+        held[0], held[1] = arrays, {}
+    return held[1]
+
+
 def cached_graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, np.ndarray]:
     """:func:`graph_arrays`, computed once per graph (and strategy code and dense flag) in a
     process: a sweep worker runs many scenarios on each map.
 
-    Kept in :meth:`PatrolGraph.cache` under a key naming the graph's array objects, and
-    used only while those arrays are read-only (as :class:`PatrolGraph` makes them): a
-    graph given new arrays, or arrays made writable, gets fresh tables. The kernel never
-    writes the graph's arrays (tests/test_compiled_pack_cache.py checks it), so runs
-    share them; the returned dict is a new one each call.
+    Kept on the graph by :func:`_graph_memo` (recomputed for new or writable arrays). The
+    kernel never writes the graph's arrays (tests/test_compiled_pack_cache.py checks it),
+    so runs share them; the returned dict is a new one each call.
     """
-    arrays = (graph.indptr, graph.indices, graph.lengths, graph.positions)
-    if any(a.flags.writeable for a in arrays):
+    memo = _graph_memo(graph, "graph_arrays")
+    if memo is None:
         return graph_arrays(graph, code, need_dense)
-    key = f"compiled_graph_arrays:{code}:{int(need_dense)}"
-    held = graph.cache(key, lambda: [])
-    for owner, tables in held:
-        if len(owner) == len(arrays) and all(a is b for a, b in zip(owner, arrays, strict=True)):
-            return dict(tables)
-    tables = graph_arrays(graph, code, need_dense)
-    held[:] = [(arrays, tables)]
-    return dict(tables)
+    key = (code, bool(need_dense))
+    if key not in memo:
+        memo[key] = graph_arrays(graph, code, need_dense)
+    return dict(memo[key])
 
 
 def _hop_table(graph: PatrolGraph, indptr: np.ndarray, indices: np.ndarray,
@@ -153,8 +162,14 @@ def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
         return np.array([graph.paths.eccentricity(int(v)) for v in vertices.tolist()], dtype=np.float64)
     from mrpatrol.sim.compiled.dijkstra import eccentricities as ecc
 
-    return ecc(plain(graph.indptr, np.int64), plain(graph.indices, np.int64),
-               plain(graph.lengths, np.float64), plain(vertices, np.int64))
+    memo = _graph_memo(graph, "eccentricities")  # each vertex's search once per graph
+    known = {} if memo is None else memo
+    todo = np.array([v for v in vertices.tolist() if v not in known], dtype=np.int64)
+    if len(todo):
+        found = ecc(plain(graph.indptr, np.int64), plain(graph.indices, np.int64),
+                    plain(graph.lengths, np.float64), todo)
+        known.update(zip(todo.tolist(), found.tolist(), strict=True))
+    return np.array([known[v] for v in vertices.tolist()], dtype=np.float64)
 
 
 def team_arrays(n_agents: int, seed: int, starts: list[int]) -> dict[str, np.ndarray]:

@@ -19,9 +19,10 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import queue
 import socket
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
@@ -108,25 +109,38 @@ def _call(fn: Callable[[Any], Any], i: int, job: Any) -> Done:
 
 
 def _local(fn, jobs, workers, poll, preload) -> Iterator[Done]:
+    """The process pool. Finished futures arrive through a queue their done-callbacks
+    fill, so each costs O(1) here (``concurrent.futures.wait`` re-arms a waiter on every
+    pending future per call: O(jobs²) for thousands of short jobs, seconds of the
+    parent's CPU), and a yielded job's result is released at once."""
     ctx = multiprocessing.get_context("forkserver")
     if preload:
         ctx.set_forkserver_preload(list(preload))
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
     try:
-        futs = {pool.submit(fn, job): i for i, job in enumerate(jobs)}
-        pending = set(futs)
-        while pending:
-            done, pending = wait(pending, timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
+        finished: queue.SimpleQueue[Future] = queue.SimpleQueue()
+        futs: dict[Future, int] = {}
+        for i, job in enumerate(jobs):
+            f = pool.submit(fn, job)
+            futs[f] = i
+            f.add_done_callback(finished.put)
+        while futs:
+            try:
+                f = finished.get(timeout=POLL_SECONDS)
+            except queue.Empty:
+                f = None
             if poll:
                 poll()
-            for f in done:
-                try:
-                    yield Done(futs[f], f.result())
-                except BrokenProcessPool:
-                    raise WorkerDied("a worker process died (out of memory or killed); the "
-                                     "finished work is kept, rerun the command to resume") from None
-                except Exception as exc:
-                    yield Done(futs[f], error=exc)
+            if f is None:
+                continue
+            i = futs.pop(f)
+            try:
+                yield Done(i, f.result())
+            except BrokenProcessPool:
+                raise WorkerDied("a worker process died (out of memory or killed); the "
+                                 "finished work is kept, rerun the command to resume") from None
+            except Exception as exc:
+                yield Done(i, error=exc)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 

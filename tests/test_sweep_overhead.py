@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 
 import numpy as np
@@ -26,6 +27,7 @@ from mrpatrol.experiments.writer import RowWriter
 from mrpatrol.graph.poses import read_initial_poses
 from mrpatrol.io.outputs import OutputError
 from mrpatrol.metrics.idleness import _by_vertex
+from mrpatrol.parallel import WorkerDied, run_parallel
 from mrpatrol.sim.trace import Trace
 
 POSES = "[InitialPoses]\ngrid_2 = [1.0, 2.0, 3.0, 4.0]\n"
@@ -137,3 +139,25 @@ def test_warm_up_loads_the_compiled_path_and_never_raises(monkeypatch) -> None:
 
     monkeypatch.setattr(mrpatrol, "simulate", broken)
     assert warm.warm() is False, "a failing warm-up must be ignored, not raised"
+
+
+def cube_or_die(x: int) -> int:
+    """A pool job: x³, except that job -1 kills its worker process."""
+    if x == -1:
+        os._exit(3)
+    return x ** 3
+
+
+def test_process_pool_yields_each_of_many_jobs_once_and_polls() -> None:
+    polls: list[int] = []
+    jobs = list(range(300))
+    seen = [d.index for d in run_parallel(cube_or_die, jobs, workers=2, poll=lambda: polls.append(1))]
+    assert sorted(seen) == jobs, "a job was lost or yielded twice"
+    assert polls, "poll() was never called"
+    got = {d.index: d.result for d in run_parallel(cube_or_die, jobs[:20], workers=2)}
+    assert got == {i: i ** 3 for i in range(20)}, "results were paired with the wrong jobs"
+
+
+def test_a_dying_worker_stops_the_pool_with_one_line() -> None:
+    with pytest.raises(WorkerDied, match="worker process died"):
+        list(run_parallel(cube_or_die, [1, 2, -1, 4, 5, 6], workers=2))

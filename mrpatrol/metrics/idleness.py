@@ -166,7 +166,7 @@ def _by_vertex(t: np.ndarray, v: np.ndarray) -> np.ndarray:
         return np.lexsort((t, v))
     if not bool(np.all(t[1:] >= t[:-1])):
         return np.lexsort((t, v))
-    if 0 <= int(v.min()) and int(v.max()) < 1 << 16:
+    if int(v.min()) >= 0 and int(v.max()) < 1 << 16:
         return np.argsort(v.astype(np.uint16), kind="stable")
     return np.argsort(v, kind="stable")
 

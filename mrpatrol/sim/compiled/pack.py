@@ -14,6 +14,7 @@ from __future__ import annotations
 import random
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -96,6 +97,38 @@ def graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, n
     return out
 
 
+def _graph_memo(graph: PatrolGraph, key: str) -> dict[Any, Any] | None:
+    """A dict kept on ``graph`` (:meth:`PatrolGraph.cache`) for what this module derives
+    from its arrays, valid while the graph holds the same read-only array objects: a
+    graph given new arrays gets an empty one; None (nothing cached) while any of its
+    arrays is writable, since they could then change in place."""
+    arrays = (graph.indptr, graph.indices, graph.lengths, graph.positions)
+    if any(a.flags.writeable for a in arrays):
+        return None
+    held = graph.cache(f"compiled:{key}", lambda: [None, {}])
+    owner = held[0]
+    if owner is None or any(a is not b for a, b in zip(owner, arrays, strict=True)):
+        held[0], held[1] = arrays, {}
+    return held[1]
+
+
+def cached_graph_arrays(graph: PatrolGraph, code: int, need_dense: bool) -> dict[str, np.ndarray]:
+    """:func:`graph_arrays`, computed once per graph (and strategy code and dense flag) in a
+    process: a sweep worker runs many scenarios on each map.
+
+    Kept on the graph by :func:`_graph_memo` (recomputed for new or writable arrays). The
+    kernel never writes the graph's arrays (tests/test_compiled_pack_cache.py checks it),
+    so runs share them; the returned dict is a new one each call.
+    """
+    memo = _graph_memo(graph, "graph_arrays")
+    if memo is None:
+        return graph_arrays(graph, code, need_dense)
+    key = (code, bool(need_dense))
+    if key not in memo:
+        memo[key] = graph_arrays(graph, code, need_dense)
+    return dict(memo[key])
+
+
 def _hop_table(graph: PatrolGraph, indptr: np.ndarray, indices: np.ndarray,
                direct: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Next hops ``(u, goal) → vertex`` along the routes of the arcs whose direct edge is
@@ -131,21 +164,40 @@ def eccentricities(graph: PatrolGraph, vertices: np.ndarray) -> np.ndarray:
         return np.array([graph.paths.eccentricity(int(v)) for v in vertices.tolist()], dtype=np.float64)
     from mrpatrol.sim.compiled.dijkstra import eccentricities as ecc
 
-    return ecc(plain(graph.indptr, np.int64), plain(graph.indices, np.int64),
-               plain(graph.lengths, np.float64), plain(vertices, np.int64))
+    memo = _graph_memo(graph, "eccentricities")  # each vertex's search once per graph
+    known = {} if memo is None else memo
+    todo = np.array([v for v in vertices.tolist() if v not in known], dtype=np.int64)
+    if len(todo):
+        found = ecc(plain(graph.indptr, np.int64), plain(graph.indices, np.int64),
+                    plain(graph.lengths, np.float64), todo)
+        known.update(zip(todo.tolist(), found.tolist(), strict=True))
+    return np.array([known[v] for v in vertices.tolist()], dtype=np.float64)
 
 
 def team_arrays(n_agents: int, seed: int, starts: list[int], n_joins: int = 0) -> dict[str, np.ndarray]:
     """The engine's random streams (SeedSequence spawn: motion, comm, one per robot), then
-    those of the ``n_joins`` robots that join (:func:`.world.join_streams`)."""
-    from mrpatrol.sim.compiled.world import join_streams
+    those of the ``n_joins`` robots that join (:func:`.world.join_streams`).
 
+    The initial team's start states depend on ``(n_agents, seed)`` only and are kept per
+    process (a sweep repeats each seed for every strategy and loss); the kernel advances
+    the states in place, so every call returns fresh copies."""
+    mt, pcg = _streams(n_agents, seed)
+    if n_joins:
+        from mrpatrol.sim.compiled.world import join_streams
+
+        pcg = np.concatenate([pcg, np.stack([pcg_state(g) for g in join_streams(seed, n_agents, n_joins)])])
+    return {"starts": np.asarray(starts, dtype=np.int64), "mt": mt.copy(), "pcg": pcg.copy()}
+
+
+@lru_cache(maxsize=256)
+def _streams(n_agents: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     ss = np.random.SeedSequence(seed)
     _motion_ss, comm_ss, *agent_ss = ss.spawn(2 + n_agents)
     mt = mt_state(random.Random(int(comm_ss.generate_state(1)[0])))
-    gens = [np.random.default_rng(s) for s in agent_ss] + join_streams(seed, n_agents, n_joins)
-    pcg = np.stack([pcg_state(g) for g in gens])
-    return {"starts": np.asarray(starts, dtype=np.int64), "mt": mt, "pcg": pcg}
+    pcg = np.stack([pcg_state(np.random.default_rng(s)) for s in agent_ss])
+    mt.setflags(write=False)
+    pcg.setflags(write=False)
+    return mt, pcg
 
 
 # indices into fpar / ipar
@@ -180,7 +232,7 @@ def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: 
         if ttl is not None:
             shortest = float(graph.lengths.min()) / float(speed)
             fpar[F_TTL], fpar[F_BOUND] = ttl, ttl * max(1.0, shortest)
-    g = graph_arrays(graph, code, need_dense)
+    g = cached_graph_arrays(graph, code, need_dense)
     if code == SEBS:
         net = _sebs(graph, params, n_agents, fpar)
     if code == CBLS:

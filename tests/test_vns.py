@@ -149,3 +149,28 @@ def test_the_shipped_weights_score_their_recorded_search_objective() -> None:
     ss = SearchSet(**meta["search_set"])
     got = objective(load_vns_weights(default_vns_path()), ss, tuple(meta["losses"]))
     assert got == meta["objective"], f"re-scored {got!r}, the file records {meta['objective']!r}"
+
+
+def test_a_team_robot_that_heard_nobody_uses_the_neighbour_rule() -> None:
+    """With every message lost a VNS robot of a team knows no teammate: its cell would be the
+    whole graph and the team would chase one idlest vertex, so it ranks its neighbours as
+    MNS does instead; in a team of 12 on DIAG_floor1 at loss 1 that was 1.77× MNS's idleness."""
+    from mrpatrol.strategies.neural import NeuralStrategy
+
+    g = generators.grid(6, 6, 5.0)
+    rng = np.random.default_rng(0)
+    r = VNS(0, g, 4, np.random.default_rng(1))
+    r.on_start(14, 0.0)
+    for v in range(g.n_vertices):  # a far, never visited corner against a fairly idle neighbour
+        if v not in (13, 0):
+            r.belief.visit(v, float(rng.uniform(92.0, 98.0)))
+    r.belief.visit(13, 80.0)  # (vertex 0, the far corner, is never visited)
+    t = 100.0
+    r.belief.visit(14, t)
+    imax = t - r.belief.oldest_visit()
+    want = NeuralStrategy._local_step(r, 14, t, 1.0 / imax)
+    cell = r._cell_step(14, t, 1.0 / imax)
+    assert cell != want, f"the state should tell the two rules apart (both give {want})"
+    got, msgs = r.on_arrival(14, t)
+    assert got == want, f"heard nobody: neighbour rule gives {want}, VNS chose {got} (cell step: {cell})"
+    assert msgs and msgs[0].data == (14, got), f"a team robot still announces its step: {msgs}"

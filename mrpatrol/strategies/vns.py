@@ -17,7 +17,10 @@ each robot the teammates' announced goals, and at each vertex c it
    (lowest id on ties) and steps to the neighbour w minimising ``D(c,w) + D(w,T)``, as
    MNS's long-range step does;
 4. falls back to MNS's neighbour rule (network utility of each neighbour minus
-   ``intention_penalty`` per announcing robot) if its cell holds no vertex but c;
+   ``intention_penalty`` per announcing robot) if its cell holds no vertex but c, while the
+   teammates' positions are stale, and whenever a robot of a team knows no teammate's goal
+   (at its first decision, or when every message is lost: without this rule every robot's
+   cell would be the whole graph and the team would chase one idlest vertex);
 5. broadcasts ``intent(reached=c, next=w)`` as SUNS/MNS do (a lone robot sends nothing).
 
 Everything is decentralised: a robot's decision uses only its own idleness belief and the
@@ -182,6 +185,8 @@ class VNS(NeuralStrategy):
         return best
 
     def _local_step(self, c: int, t: float, inv_imax: float) -> int:
+        if self._heard_nobody():  # a team robot that knows no teammate: the neighbour rule
+            return super()._local_step(c, t, inv_imax)
         return self._cell_step(c, t, inv_imax)
 
     def _long_range_step(self, c: int, t: float, inv_imax: float) -> int:

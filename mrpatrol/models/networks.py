@@ -29,12 +29,35 @@ def leaky(z: np.ndarray, slope: float) -> np.ndarray:
     return np.where(z > 0, z, slope * z)
 
 
-def _dense(layer: Layer, x: np.ndarray, slope: float) -> np.ndarray:
-    """``φ(x Wᵀ + b)`` for a batch of row vectors."""
-    z = x @ np.asarray(layer.W).T
-    if layer.bias is not None:
-        z = z + np.asarray(layer.bias)
-    return leaky(z, slope)
+class _Dense:
+    """``φ(x Wᵀ + b)`` for a batch of row vectors, machine-independently.
+
+    No BLAS (whose last bits depend on the CPU's kernel, FMA or not): one elementwise,
+    correctly rounded product per weight, summed in input order, in the order the scalar
+    closures of :func:`_scalar_mlp` (and the compiled kernel's ``mlp2``/``mlp3``) use —
+    the bias added last (``w0·a + w1·b + bias``, hidden layers) or first
+    (``bias + w0·h0 + w1·h1 + …``, output layers) — so that every evaluator computes the
+    same numbers bit for bit on every machine.
+    """
+
+    def __init__(self, layer: Layer, slope: float, bias_first: bool) -> None:
+        self.wt = np.asarray(layer.W, dtype=np.float64).T.copy()  # (n_in, n_out)
+        self.b = np.asarray(layer.bias if layer.bias is not None else np.zeros(layer.n_out),
+                            dtype=np.float64)
+        self.slope = slope
+        self.bias_first = bias_first
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        prod = x[:, :, None] * self.wt  # (batch, n_in, n_out): each product rounded once
+        if self.bias_first:
+            z = prod[:, 0] + self.b
+        else:
+            z = prod[:, 0].copy()
+        for i in range(1, prod.shape[1]):
+            np.add(z, prod[:, i], out=z)
+        if not self.bias_first:
+            np.add(z, self.b, out=z)
+        return leaky(z, self.slope)
 
 
 def _scalar_mlp(hidden: Layer, out: Layer, slope: float) -> Callable[..., float]:
@@ -74,25 +97,31 @@ class SUN:
         self.c0, self.c1 = weights.c0, weights.c1
         self.self_term = _scalar_mlp(weights.f1_hidden, weights.f1_out, weights.slope)
         self.edge_term = _scalar_mlp(weights.f2_hidden, weights.f2_out, weights.slope)
+        s = weights.slope
+        self._f1 = (_Dense(weights.f1_hidden, s, False), _Dense(weights.f1_out, s, True))
+        self._f2 = (_Dense(weights.f2_hidden, s, False), _Dense(weights.f2_out, s, True))
+        self._rows: tuple[np.ndarray, np.ndarray] | None = None  # (indptr, its row per entry)
 
     def combine(self, s: float, m: float) -> float:
         z = self.c0 * s + self.c1 * m
         return z if z > 0 else self.slope * z
 
     def f1(self, x: np.ndarray) -> np.ndarray:
-        w = self.weights
-        return _dense(w.f1_out, _dense(w.f1_hidden, x, self.slope), self.slope)[:, 0]
+        hidden, out = self._f1
+        return out(hidden(x))[:, 0]
 
     def f2(self, z: np.ndarray) -> np.ndarray:
-        w = self.weights
-        return _dense(w.f2_out, _dense(w.f2_hidden, z, self.slope), self.slope)[:, 0]
+        hidden, out = self._f2
+        return out(hidden(z))[:, 0]
 
     def utilities(self, x: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
                   edge_feature: np.ndarray) -> np.ndarray:
         """Utilities of all vertices. ``x``: (N, 2) features; CSR adjacency with the
         normalised edge weight per directed entry."""
         n = x.shape[0]
-        rows = np.repeat(np.arange(n), np.diff(indptr))
+        if self._rows is None or self._rows[0] is not indptr:
+            self._rows = (indptr, np.repeat(np.arange(n), np.diff(indptr)))
+        rows = self._rows[1]
         msg = self.f2(np.column_stack([x[indices], edge_feature]))
         agg = np.bincount(rows, weights=msg, minlength=n)
         return leaky(self.c0 * self.f1(x) + self.c1 * agg, self.slope)

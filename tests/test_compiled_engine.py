@@ -23,7 +23,7 @@ from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.sim.compiled import unsupported_reason
 from mrpatrol.strategies.registry import get_strategy
 from mrpatrol.testing import irregular_graph, trace_digest
-from tests.conftest import WEIGHTS, map_path, need
+from tests.conftest import PAPER_MAPS, WEIGHTS, map_path, need
 
 pytest.importorskip("numba")
 
@@ -118,9 +118,6 @@ def scenarios(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = CO
         if strategy == "mns":
             act = st.sampled_from(["cpp", "julia"])
             kw.update(draw(st.fixed_dictionaries({}, optional={"activation": act})))
-        elif kw["n_agents"] == 1 or kw.get("long_range") == "no_intentions":
-            kw["n_agents"] = max(2, kw["n_agents"])
-            kw["long_range"] = "single_agent"   # SUNS's long-range step is not compiled
     elif strategy == "sebs":
         kw.update(draw(SEBS))
     elif strategy == "cbls":
@@ -171,6 +168,26 @@ def test_large_graph_uses_the_bounded_searches() -> None:
         extra = {"weights": str(need(WEIGHTS))} if strategy in ("mns", "suns") else {}
         py, co = run_both(g, strategy=strategy, n_agents=5, duration=150.0, seed=4, delay=0.5, **extra)
         assert_same_trace(py.trace, co.trace, f"{strategy} on a 2,300-vertex graph")
+
+
+@pytest.mark.parametrize("name", PAPER_MAPS)
+def test_one_robot_suns_on_the_paper_maps(name: str) -> None:
+    """SUNS's long-range step (the vectorised SUN over the whole graph) in the kernel.
+
+    ``engine="compiled"`` raises if the scenario falls back, so this also checks support."""
+    g = mrpatrol.load_graph(map_path(name))
+    for weights in (None, str(need(WEIGHTS))):
+        for kw in ({"n_agents": 1}, {"n_agents": 3, "long_range": "no_intentions", "loss": 0.6}):
+            py, co = run_both(g, strategy="suns", duration=1800.0, seed=7, weights=weights, **kw)
+            assert_same_trace(py.trace, co.trace, f"suns {kw} on {name} with weights {weights}")
+
+
+def test_suns_long_range_above_the_dense_limit_is_named() -> None:
+    g = generators.grid(50, 50, 2.0)
+    assert not g.paths.dense
+    sc = mrpatrol.Scenario(map="grid:50x50:2", strategy="suns", n_agents=1, duration=100.0)
+    why = unsupported_reason(sc, g, get_strategy("suns"))
+    assert why is not None and "SUNS's long-range" in why, f"expected SUNS's long-range reason, got {why!r}"
 
 
 def test_recency_lists_on_a_mid_sized_graph() -> None:
@@ -258,7 +275,6 @@ def test_a_subclass_of_a_compiled_strategy_runs_on_python() -> None:
     ({"speed_noise": 0.1}, "speed_noise"),
     ({"events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}], "graph_knowledge": "local"},
      "graph_knowledge"),
-    ({"strategy": "suns", "n_agents": 1}, "long-range"),
 ])
 def test_unsupported_scenarios_are_named(extra: dict[str, Any], reason: str) -> None:
     fields = {"map": "grid:3x3:5", "strategy": "cr", "n_agents": 2, "duration": 100.0, **extra}

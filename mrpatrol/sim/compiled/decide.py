@@ -246,6 +246,40 @@ def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, neurons, act, indpt
     return indices[best]
 
 
+@njit(cache=True, nogil=True)
+def suns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, indptr, indices, nbdist, f1, f2, fp_c0,
+                    fp_c1, slope, ob1, ob2, efeat):
+    """``NeuralStrategy._long_range_step`` with SUNS's vectorised utilities (dense graphs).
+
+    :meth:`mrpatrol.models.networks.SUN.utilities` operation for operation: features
+    ``[(t - last)·inv_imax, D(c, ·)·inv_delta]``, f2 on every arc ``[x_j | e_ij]`` summed
+    per vertex from 0.0 in arc order (``np.bincount``), ``φ(c0·f1(x_i) + c1·agg_i)``; its
+    BLAS-free dense layers compute what ``mlp2``/``mlp3`` compute. Then the first-index
+    argmax and the neighbour minimising ``d + D(·, target)``, as :func:`mns_long_range`.
+    """
+    n = last.shape[1]
+    best_v = 0
+    best_u = 0.0
+    for v in range(n):
+        m = 0.0
+        for q in range(indptr[v], indptr[v + 1]):
+            j = indices[q]
+            m += mlp3(f2, ob2, slope, (t - last[a, j]) * inv_imax, dmat[c, j] * inv_delta, efeat[q])
+        s1 = mlp2(f1, ob1, slope, (t - last[a, v]) * inv_imax, dmat[c, v] * inv_delta)
+        z = fp_c0 * s1 + fp_c1 * m
+        u = z if z > 0 else slope * z
+        if v == 0 or u > best_u:
+            best_v, best_u = v, u
+    lo, hi = indptr[c], indptr[c + 1]
+    best = lo
+    best_c = 0.0
+    for p in range(lo, hi):
+        cost = nbdist[p] + dmat[best_v, indices[p]]
+        if p == lo or cost < best_c:
+            best, best_c = p, cost
+    return indices[best]
+
+
 @njit(cache=True, nogil=True, inline="always")
 def neural_local(code_suns, last, cnt, a, c, t, inv_imax, inv_delta, penalty, indptr, indices,
                  nbdist, neurons, act, f1, f2, fp_c0, fp_c1, slope, ob1, ob2, two_off, two_d, efeat):

@@ -423,7 +423,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         if i != a and intent[a, i] >= 0:
                             go_long = False
                             break
-                if go_long:
+                if go_long and is_suns:
+                    nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, indptr, indices,
+                                            nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
+                elif go_long:
                     nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, neurons, act,
                                            indptr, indices, nbdist)
                 else:

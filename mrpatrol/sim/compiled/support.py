@@ -3,8 +3,8 @@
 Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS, CBLS, DTAP (its
 own loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit; robot fails without
 ``announce`` and the ideal radio only) and random walk with any of their parameters (except
-SUNS's long-range single-robot step, whose vectorised numpy inference goes through BLAS, and
-MNS's on graphs above the dense-matrix limit); loss per recipient or per message, range and
+MNS's and SUNS's long-range step — one robot, or ``long_range="no_intentions"`` — on graphs
+above the dense-matrix limit); loss per recipient or per message, range and
 delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing
 (``fail`` and ``attrition`` events, with or without ``announce``) and joining; map events
 under global knowledge for CR, SEBS and the random walk (:func:`_map_reason`). Everything
@@ -182,13 +182,12 @@ def _dtap_reason(scenario: Any, graph: PatrolGraph) -> str | None:
 def _neural_reason(scenario: Any, graph: PatrolGraph, p: Any) -> str | None:
     long_range = scenario.n_agents == 1 or p.long_range == "no_intentions"
     dense = graph.paths.dense
-    if long_range and scenario.strategy == "suns":
-        return "SUNS's long-range step (one robot, or long_range='no_intentions') is not compiled"
     if long_range and not dense:
-        return "MNS's long-range step on a graph above the dense-matrix limit is not compiled"
+        name = "SUNS" if scenario.strategy == "suns" else "MNS"
+        return f"{name}'s long-range step on a graph above the dense-matrix limit is not compiled"
     if p.distance_norm == "current" and not dense:
         return "distance_norm='current' on a graph above the dense-matrix limit is not compiled"
-    if long_range:
+    if long_range and scenario.strategy == "mns":
         from mrpatrol.strategies.neural import resolve_weights
 
         w = resolve_weights(p.weights, "mns", "mns")

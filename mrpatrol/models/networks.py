@@ -41,22 +41,20 @@ class _Dense:
     """
 
     def __init__(self, layer: Layer, slope: float, bias_first: bool) -> None:
-        self.wt = np.asarray(layer.W, dtype=np.float64).T.copy()  # (n_in, n_out)
-        self.b = np.asarray(layer.bias if layer.bias is not None else np.zeros(layer.n_out),
-                            dtype=np.float64)
+        self.w = np.asarray(layer.W, dtype=np.float64).T.copy()[:, :, None]  # (n_in, n_out, 1)
+        b = layer.bias if layer.bias is not None else [0.0] * layer.n_out
+        self.b = np.asarray(b, dtype=np.float64)[:, None]  # (n_out, 1)
         self.slope = slope
         self.bias_first = bias_first
 
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        prod = x[:, :, None] * self.wt  # (batch, n_in, n_out): each product rounded once
-        if self.bias_first:
-            z = prod[:, 0] + self.b
-        else:
-            z = prod[:, 0].copy()
-        for i in range(1, prod.shape[1]):
-            np.add(z, prod[:, i], out=z)
+    def __call__(self, xt: np.ndarray) -> np.ndarray:
+        """``xt``: (n_in, batch), one row per input; returns (n_out, batch)."""
+        prod = self.w * xt[:, None, :]  # (n_in, n_out, batch): each product rounded once
+        z = prod[0] + self.b if self.bias_first else prod[0]
+        for i in range(1, prod.shape[0]):
+            z += prod[i]
         if not self.bias_first:
-            np.add(z, self.b, out=z)
+            z += self.b
         return leaky(z, self.slope)
 
 
@@ -107,12 +105,14 @@ class SUN:
         return z if z > 0 else self.slope * z
 
     def f1(self, x: np.ndarray) -> np.ndarray:
+        """f1 of each row of the (batch, 2) array ``x``."""
         hidden, out = self._f1
-        return out(hidden(x))[:, 0]
+        return out(hidden(np.ascontiguousarray(x.T)))[0]
 
     def f2(self, z: np.ndarray) -> np.ndarray:
+        """f2 of each row of the (batch, 3) array ``z``."""
         hidden, out = self._f2
-        return out(hidden(z))[:, 0]
+        return out(hidden(np.ascontiguousarray(z.T)))[0]
 
     def utilities(self, x: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
                   edge_feature: np.ndarray) -> np.ndarray:
@@ -122,9 +122,11 @@ class SUN:
         if self._rows is None or self._rows[0] is not indptr:
             self._rows = (indptr, np.repeat(np.arange(n), np.diff(indptr)))
         rows = self._rows[1]
-        msg = self.f2(np.column_stack([x[indices], edge_feature]))
+        xt = np.ascontiguousarray(x.T)
+        (h1, o1), (h2, o2) = self._f1, self._f2
+        msg = o2(h2(np.stack([xt[0][indices], xt[1][indices], edge_feature])))[0]
         agg = np.bincount(rows, weights=msg, minlength=n)
-        return leaky(self.c0 * self.f1(x) + self.c1 * agg, self.slope)
+        return leaky(self.c0 * o1(h1(xt))[0] + self.c1 * agg, self.slope)
 
 
 class MNS:

@@ -82,7 +82,7 @@ def test_sweep_stops_with_the_error_of_a_failed_row_write(tmp_path, monkeypatch)
     spec = parse_spec({"maps": ["cycle:6:5"], "strategies": ["cr"], "agents": [1, 2], "runs": 2,
                        "duration": 60})
 
-    def full_disk(self, row):
+    def full_disk(self, row, encoded=None):
         raise OutputError(f"{self.results}: no space left on device")
 
     monkeypatch.setattr(ResultStore, "write_row", full_disk)
@@ -91,6 +91,34 @@ def test_sweep_stops_with_the_error_of_a_failed_row_write(tmp_path, monkeypatch)
     monkeypatch.undo()
     report = run_sweep(spec, tmp_path / "out", LocalExecutor(1))
     assert report.ran == 4 and len(load_results(tmp_path / "out")) == 4, "the sweep did not resume"
+
+
+def test_rows_encoded_in_the_worker_equal_rows_encoded_by_the_store(tmp_path) -> None:
+    """Workers hand the sweep each row as its Parquet bytes (encode_row); the stored table must
+    be the one the store would have encoded itself."""
+    import pyarrow.parquet as pq
+
+    from mrpatrol.experiments.store import encode_row
+
+    spec = parse_spec({"maps": ["cycle:6:5"], "strategies": ["cr", "sebs"],
+                       "agents": [2], "runs": 2, "duration": 60})
+    run_sweep(spec, tmp_path / "out", LocalExecutor(1))
+    files = sorted((tmp_path / "out" / "results").glob("*.parquet"))
+    assert len(files) == 4, f"expected 4 row files, got {len(files)}"
+    for f in files:
+        table = pq.read_table(f)
+        row = table.to_pylist()[0]
+        again = pq.read_table(pa_buffer(encode_row(row)))
+        assert again.equals(table), f"{f.name}: the worker's bytes decode to another table"
+        assert f.stem == row["scenario_id"], f"{f.name} holds the row of {row['scenario_id']}"
+    df = load_results(tmp_path / "out")
+    assert df["error"].isna().all() and df["mean_idleness"].notna().all(), "runs should have succeeded"
+
+
+def pa_buffer(data: bytes):
+    import pyarrow as pa
+
+    return pa.BufferReader(data)
 
 
 @settings(max_examples=80, deadline=None)

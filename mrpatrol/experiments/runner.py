@@ -28,7 +28,7 @@ from mrpatrol.sim.api import run_scenario
 from mrpatrol.sim.scenario import Scenario
 from mrpatrol.sim.trace import Trace
 
-from .store import METRICS, OPTIONAL_METRICS, RESILIENCE_COLUMNS
+from .store import METRICS, OPTIONAL_METRICS, RESILIENCE_COLUMNS, encode_row
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,9 @@ class RunOutcome:
     input_error: bool = False
     #: the paired fresh-team run's outcome (stored as a row of its own)
     baseline: RunOutcome | None = None
+    #: ``row`` encoded as its Parquet file (:func:`~.store.encode_row`), made in the worker so
+    #: that the sweep's own process only writes bytes; None: the writer encodes ``row``
+    row_bytes: bytes | None = None
 
     @property
     def failed(self) -> bool:
@@ -94,6 +97,12 @@ def run_task(task: RunTask) -> RunOutcome:
         fresh, fresh_m = _simulate(task.baseline)
     out, _ = _simulate(task, fresh_m, fresh is not None)
     out.baseline = fresh
+    for o in (fresh, out):
+        if o is not None:
+            try:
+                o.row_bytes = encode_row(o.row)
+            except Exception:  # the sweep's writer encodes it again and reports the error
+                o.row_bytes = None
     return out
 
 

@@ -259,16 +259,27 @@ class ResultStore:
         return done
 
     # ------------------------------------------------------------------ writing
-    def write_row(self, row: dict[str, Any]) -> Path:
-        """Write one run's row as ``results/<scenario_id>.parquet``, atomically."""
-        table = pa.Table.from_pylist([row], schema=ROW_SCHEMA)
+    def write_row(self, row: dict[str, Any], encoded: bytes | None = None) -> Path:
+        """Write one run's row as ``results/<scenario_id>.parquet``, atomically; ``encoded``:
+        the file's bytes if the worker already made them (:func:`encode_row` of ``row``)."""
         target = self.results / f"{row['scenario_id']}.parquet"
+        data = encode_row(row) if encoded is None else encoded
         with atomic_open(target, "wb", fsync=True) as fh:
-            pq.write_table(table, fh)
+            fh.write(data)
         return target
 
     def save_trace(self, scenario_id: str, trace: Any) -> Path:
         return trace.save(trace_path(self.dir, scenario_id))
+
+
+def encode_row(row: dict[str, Any]) -> bytes:
+    """One run's row as the bytes of its Parquet file (schema :data:`ROW_SCHEMA`).
+
+    Sweep workers call it so that the sweep's own process, which writes every row, only
+    copies bytes (issue 16: on 2 cores the parent's encoding bounded ``paper-comm``)."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.Table.from_pylist([row], schema=ROW_SCHEMA), sink)
+    return sink.getvalue().to_pybytes()
 
 
 def is_sweep_dir(directory: str | Path) -> bool:

@@ -144,7 +144,7 @@ def _writes(store: ResultStore, outcomes: list[RunOutcome]) -> Callable[[], None
         for outcome in outcomes:
             if outcome.trace is not None:
                 store.save_trace(outcome.row["scenario_id"], outcome.trace)
-            store.write_row(outcome.row)
+            store.write_row(outcome.row, outcome.row_bytes)
     return job
 
 

@@ -4,7 +4,7 @@ Runs ``paper-main`` (600 six-hour runs) and ``paper-comm`` (2,520 one-hour runs)
 published weights through the same code path as ``mrpatrol sweep`` (local process pool,
 all cores), each into a fresh result directory, and prints the wall time per preset plus
 the average seconds per run by strategy, map and team size (from the rows' wall_seconds,
-one core each). Goals on the 2-core machine: paper-main ≤ 15 min, paper-comm ≤ 5 min.
+one core each). Goals on the 2-core machine (issue 16): paper-main ≤ 45 s, paper-comm ≤ 15 s.
 
 ``--strategies suns,mns`` and ``--limit N`` run a subset (e.g. while a strategy is not
 available); the printed per-run averages then let one estimate the full preset.
@@ -27,7 +27,7 @@ import threading
 import time
 from pathlib import Path
 
-GOALS = {"paper-main": 15 * 60, "paper-comm": 5 * 60}
+GOALS = {"paper-main": 45, "paper-comm": 15}
 
 
 class DescendantCPU:
@@ -114,7 +114,7 @@ def main() -> None:
         ok = df[df["error"].isna()]
         full = report.planned
         print(f"\n## {name}: {report.ran} of {full} runs in {wall:.1f} s wall "
-              f"({report.failed} failed); goal for all {full}: ≤ {GOALS.get(name, 0) / 60:.0f} min")
+              f"({report.failed} failed); goal for all {full}: ≤ {GOALS.get(name, 0):.0f} s")
         cpu = parent_cpu + workers.seconds
         print(f"CPU {cpu:.1f} s = {parent_cpu:.1f} s this process + {workers.seconds:.1f} s workers; "
               f"{1000 * cpu / max(report.ran, 1):.2f} ms CPU per run; load now "

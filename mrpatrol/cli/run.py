@@ -51,7 +51,7 @@ _COMPAT = "patrolling_sim / MAGESim (docs/compat.md)"
 def run(
     ctx: typer.Context,
     scenario: dict,
-    weights: Annotated[Path | None, typer.Option(help="Weights JSON for suns/mns.")] = None,
+    weights: Annotated[Path | None, typer.Option(help="Weights JSON for suns, mns or vns.")] = None,
     param: Annotated[list[str] | None, typer.Option("--param", "-p", help="Strategy parameter "
                                                     "name=value (repeatable).")] = None,
     out: Annotated[Path | None, typer.Option(help="Write the trace (Parquet) and "

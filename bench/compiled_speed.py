@@ -10,8 +10,8 @@
    run (loading the cached machine code) and the median of later runs in the same
    process; wall and CPU seconds. Goals: MNS ≤ 0.07 s, SUNS ≤ 0.15 s. The Python engine's
    time in the same process is printed for comparison.
-3. paper-main through the sweep runner (local process pool, engine auto: SEBS, CBLS, SUNS
-   and MNS compiled except SUNS with one robot; DTAP on Python), into a
+3. paper-main through the sweep runner (local process pool, engine auto: every strategy of
+   it compiled — SEBS, CBLS, SUNS, MNS, and DTAP on its own loop), into a
    temporary directory: wall time, and the sum of per-run seconds by strategy.
 4. 10,000 vertices (random Euclidean, 1.4 edges per vertex, 2–10 m) · 100 robots · 1 h,
    MNS: fresh process, warm cache, wall and peak memory; the Python engine for comparison

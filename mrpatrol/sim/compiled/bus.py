@@ -28,6 +28,14 @@ def _position(leg, a, t):
 
 
 @njit(cache=True, nogil=True)
+def grow_msg(msg, rows):
+    """The delayed-message table (``rows`` of them, all full) with twice the rows."""
+    msg2 = np.empty((2 * rows, 4), dtype=np.int64)
+    msg2[:rows] = msg
+    return msg2
+
+
+@njit(cache=True, nogil=True)
 def recipients(s, kcur, alive, rbuf):
     """The broadcast's receivers: robots below ``kcur`` (those that exist yet), alive, not ``s``."""
     nr = 0
@@ -97,11 +105,7 @@ def sign_off(r, t, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_r
     if nr == 0:
         return ht, hk, hp, hsize, msg, nm, seq
     if nm == len(msg):
-        msg2 = np.empty((2 * len(msg), 4), dtype=np.int64)
-        for i in range(nm):
-            for j in range(4):
-                msg2[i, j] = msg[i, j]
-        msg = msg2
+        msg = grow_msg(msg, nm)
     msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = r, -1, -1, -1
     for i in range(nr):
         seq += 1

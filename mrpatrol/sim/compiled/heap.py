@@ -66,3 +66,24 @@ def pop(ht, hk, hp, size):
                 break
         ht[i], hk[i], hp[i] = lt, lk, lp
     return t, key, payload
+
+
+@njit(cache=True, nogil=True)
+def heapify(ht, hk, hp, size):
+    """Restore the heap order of the first ``size`` entries (after entries were filtered out
+    in place): Floyd's bottom-up sift-down, the same comparisons as :func:`push` and :func:`pop`."""
+    for i in range(size // 2 - 1, -1, -1):
+        x_t, x_k, x_p = ht[i], hk[i], hp[i]
+        c = i
+        while True:
+            ch = 2 * c + 1
+            if ch >= size:
+                break
+            if ch + 1 < size and (ht[ch + 1] < ht[ch] or (ht[ch + 1] == ht[ch] and hk[ch + 1] < hk[ch])):
+                ch += 1
+            if ht[ch] < x_t or (ht[ch] == x_t and hk[ch] < x_k):
+                ht[c], hk[c], hp[c] = ht[ch], hk[ch], hp[ch]
+                c = ch
+            else:
+                break
+        ht[c], hk[c], hp[c] = x_t, x_k, x_p

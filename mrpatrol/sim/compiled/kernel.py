@@ -18,8 +18,8 @@ from numba import njit
 from mrpatrol.sim.compiled import decide as D
 from mrpatrol.sim.compiled import decide_cbls as DC
 from mrpatrol.sim.compiled import mapkernel as M
-from mrpatrol.sim.compiled.bus import _position, sign_off
-from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, make_key, pop, push
+from mrpatrol.sim.compiled.bus import _position, grow_msg, sign_off
+from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, heapify, make_key, pop, push
 from mrpatrol.sim.compiled.pack import (
     CBLS,
     CR,
@@ -97,14 +97,6 @@ def _grow_f(a, n):
 
 
 @njit(cache=True, nogil=True)
-def _grow_msg(msg, mcap):
-    """The delayed-message table with twice the rows."""
-    msg2 = np.empty((2 * mcap, 4), dtype=np.int64)
-    msg2[:mcap] = msg
-    return msg2
-
-
-@njit(cache=True, nogil=True)
 def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
     """``OpenWorld._fail`` without a sign-off: robot ``r``'s pending arrival and deliveries
     leave the heap (the deliveries count as lost), its current leg ends at ``t`` as a leg
@@ -117,21 +109,7 @@ def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
             continue
         ht[j], hk[j], hp[j] = ht[i], hk[i], hp[i]
         j += 1
-    for i in range(j // 2 - 1, -1, -1):  # heapify
-        x_t, x_k, x_p = ht[i], hk[i], hp[i]
-        c = i
-        while True:
-            ch = 2 * c + 1
-            if ch >= j:
-                break
-            if ch + 1 < j and (ht[ch + 1] < ht[ch] or (ht[ch + 1] == ht[ch] and hk[ch + 1] < hk[ch])):
-                ch += 1
-            if ht[ch] < x_t or (ht[ch] == x_t and hk[ch] < x_k):
-                ht[c], hk[c], hp[c] = ht[ch], hk[ch], hp[ch]
-                c = ch
-            else:
-                break
-        ht[c], hk[c], hp[c] = x_t, x_k, x_p
+    heapify(ht, hk, hp, j)
     i = lastleg[r]
     if i >= 0 and le[i] > t:
         le[i] = t
@@ -498,7 +476,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                                 heard[rbuf[i]] = True
                     elif nr > 0:
                         if nm == mcap:
-                            msg = _grow_msg(msg, mcap)
+                            msg = grow_msg(msg, mcap)
                             mcap *= 2
                         msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = a, v, nxt, arc
                         when = t + delay

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from mrpatrol.sim.compiled.heap import ARRIVE, grow, make_key, push
+from mrpatrol.sim.compiled.heap import ARRIVE, grow, heapify, make_key, push
 
 
 @njit(cache=True, nogil=True)
@@ -83,21 +83,7 @@ def drop_arrivals(b, ht, hk, hp, hsize):
             continue
         ht[j], hk[j], hp[j] = ht[i], hk[i], hp[i]
         j += 1
-    for i in range(j // 2 - 1, -1, -1):  # heapify
-        x_t, x_k, x_p = ht[i], hk[i], hp[i]
-        c = i
-        while True:
-            ch = 2 * c + 1
-            if ch >= j:
-                break
-            if ch + 1 < j and (ht[ch + 1] < ht[ch] or (ht[ch + 1] == ht[ch] and hk[ch + 1] < hk[ch])):
-                ch += 1
-            if ht[ch] < x_t or (ht[ch] == x_t and hk[ch] < x_k):
-                ht[c], hk[c], hp[c] = ht[ch], hk[ch], hp[ch]
-                c = ch
-            else:
-                break
-        ht[c], hk[c], hp[c] = x_t, x_k, x_p
+    heapify(ht, hk, hp, j)
     return j
 
 

@@ -23,51 +23,17 @@ from mrpatrol.errors import ConfigError
 from mrpatrol.sim.compiled import unsupported_reason
 from mrpatrol.strategies.registry import get_strategy
 from mrpatrol.testing import trace_digest
-from tests.test_compiled_engine import _graph, assert_same_trace, run_both
+from tests.test_compiled_engine import _check, assert_same_trace, run_both
+from tests.test_compiled_engine import scenarios as engine_scenarios
 
 pytest.importorskip("numba")
 
-DTAP_PARAMS = st.fixed_dictionaries({}, optional={
-    "timeout": st.sampled_from([3.0, 0.5, 1.0, 10.0]),
-    "theta_idleness": st.sampled_from([1.0, 0.5, 2.0]),
-    "theta_hop": st.sampled_from([-2.0, 0.0, -0.5]),
-    "hist": st.sampled_from([0.0, 0.1]),
-    "ties": st.sampled_from(["lowest_id", "replace"]),
-    "initial_idleness": st.sampled_from([None, 0.0, 50.0]),
-    "cost_unit": st.sampled_from([None, 0.05, 0.3, 1.0]),
-    "quantise": st.booleans(),
-    "learn_passes": st.booleans(),
-    "silence_timeout": st.sampled_from([300.0, None, 20.0, 2.0]),
-})
 
 
-@st.composite
-def scenarios(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
-    kw: dict[str, Any] = {"strategy": "dtap", "map": draw(st.sampled_from(maps)),
-                          "map_seed": draw(st.integers(0, 5)),
-                          "n_agents": draw(st.integers(1, 6)), "seed": draw(st.integers(0, 2**31)),
-                          "duration": draw(st.sampled_from([120.0, 400.0, 900.5])),
-                          "speed": draw(st.sampled_from([1.0, 0.7, 2.3])),
-                          "loss": draw(st.sampled_from([0.0, 0.0, 0.25, 0.9, 1.0])),
-                          "loss_mode": draw(st.sampled_from(["per_recipient", "per_message"])),
-                          "comm_range": draw(st.sampled_from([None, None, 4.0, 12.0])),
-                          "delay": draw(st.sampled_from([0.0, 0.0, 0.5, 3.0, 1.0]))}
-    kw.update(draw(DTAP_PARAMS))
-    fails = draw(st.lists(st.tuples(st.integers(0, 5), st.sampled_from([0.0, 0.5, 37.0, 100.25, 119.0])),
-                          max_size=3, unique_by=lambda x: x[0]))
-    kw["events"] = [{"kind": "fail", "at": at, "robot": r} for r, at in fails]
-    if draw(st.booleans()) and not fails:
-        kw["events"] = [{"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0]}]
-    return kw
-
-
-def _check(kw: dict[str, Any]) -> None:
-    kw = dict(kw)
-    graph = _graph(kw.pop("map"), kw.pop("map_seed"))
-    kw["n_agents"] = min(kw["n_agents"], graph.n_vertices)
-    kw["events"] = [e for e in kw["events"] if e.get("robot", 0) < kw["n_agents"]]
-    py, co = run_both(graph, **kw)
-    assert_same_trace(py.trace, co.trace, f"dtap on {graph.name or 'graph'}: {kw}")
+def scenarios(maps: tuple[str, ...]) -> st.SearchStrategy[dict[str, Any]]:
+    """tests/test_compiled_engine.py's scenarios (teams, seeds, loss, range, delay, speed,
+    fails, attrition), drawing DTAP and every DTAP parameter."""
+    return engine_scenarios(maps, ("dtap",))
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])

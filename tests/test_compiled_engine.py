@@ -90,6 +90,18 @@ SEBS = st.fixed_dictionaries({}, optional={
     "gain_units": st.sampled_from(["ps", "ms"]), "edge_min": st.sampled_from([None, 0.0, 5.0]),
     "intent_ttl": st.sampled_from([None, 100.0, 0.3]),
 })
+DTAP_PARAMS = st.fixed_dictionaries({}, optional={
+    "timeout": st.sampled_from([3.0, 0.5, 1.0, 10.0]),
+    "theta_idleness": st.sampled_from([1.0, 0.5, 2.0]),
+    "theta_hop": st.sampled_from([-2.0, 0.0, -0.5]),
+    "hist": st.sampled_from([0.0, 0.1]),
+    "ties": st.sampled_from(["lowest_id", "replace"]),
+    "initial_idleness": st.sampled_from([None, 0.0, 50.0]),
+    "cost_unit": st.sampled_from([None, 0.05, 0.3, 1.0]),
+    "quantise": st.booleans(),
+    "learn_passes": st.booleans(),
+    "silence_timeout": st.sampled_from([300.0, None, 20.0, 2.0]),
+})
 CBLS = st.fixed_dictionaries({}, optional={
     "lookahead_weight": st.sampled_from([0.75, 0.0, 1.0, 0.3]), "h_init": st.sampled_from([1.0, 0.7]),
     "h_min": st.sampled_from([0.5, 0.1]), "h_max": st.sampled_from([2.0, 1.5]),
@@ -112,7 +124,7 @@ def scenarios(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = CO
                           "loss": draw(st.sampled_from([0.0, 0.0, 0.25, 0.9, 1.0])),
                           "loss_mode": draw(st.sampled_from(["per_recipient", "per_message"])),
                           "comm_range": draw(st.sampled_from([None, None, 4.0, 12.0])),
-                          "delay": draw(st.sampled_from([0.0, 0.0, 0.5, 3.0]))}
+                          "delay": draw(st.sampled_from([0.0, 0.0, 0.5, 3.0, 1.0]))}
     if strategy in ("mns", "suns"):
         kw.update(draw(NEURAL), weights=str(WEIGHTS))
         if strategy == "mns":
@@ -122,6 +134,8 @@ def scenarios(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = CO
         kw.update(draw(SEBS))
     elif strategy == "cbls":
         kw.update(draw(CBLS))
+    elif strategy == "dtap":
+        kw.update(draw(DTAP_PARAMS))
     fails = draw(st.lists(st.tuples(st.integers(0, 5), st.sampled_from([0.0, 0.5, 37.0, 100.25, 119.0])),
                           max_size=3, unique_by=lambda x: x[0]))
     kw["events"] = [{"kind": "fail", "at": at, "robot": r} for r, at in fails]

@@ -83,6 +83,25 @@ class Channel(ABC):
         self.delivered = np.zeros(self.n, dtype=np.int64)
         self.lost: Counter[str] = Counter()
 
+    def grow(self, n_agents: int) -> None:
+        """Make room for robots that joined the run: ids up to ``n_agents - 1``.
+
+        A joined robot starts with zero counts and links like the initial team's at the
+        start of the run (each model's :meth:`_grow` says what that means). No draw is
+        made here: a join moves no draw of the model's stream. Never shrinks (a robot
+        that fails keeps its id and counts).
+        """
+        n = int(n_agents)
+        if n <= self.n:
+            return
+        self.sent = np.concatenate([self.sent, np.zeros(n - self.n, dtype=np.int64)])
+        self.delivered = np.concatenate([self.delivered, np.zeros(n - self.n, dtype=np.int64)])
+        self._grow(self.n, n)
+        self.n = n
+
+    def _grow(self, old: int, new: int) -> None:
+        """Per-link state for the robots ``old .. new - 1`` (none in a memoryless model)."""
+
     def deliver(self, sender: int, receiver: int, t: float, sender_xy: XY, receiver_xy: XY) -> bool:
         """Whether this copy reaches ``receiver``; counts it either way."""
         self.sent[sender] += 1
@@ -172,7 +191,9 @@ class GilbertElliott(Channel):
     per-symbol chain and patrolling_zoo's per-call update, so bursts are counted in messages.
     A link starts in a state drawn from the stationary distribution the first time it is
     used, so the loss rate is the stationary one from the first message. Per message: the
-    loss is drawn for the current state, then the state steps.
+    loss is drawn for the current state, then the state steps. The links of a robot that
+    joins (:meth:`grow`) start the same way: unused, their first state drawn from the
+    stationary distribution, from the same stream, when a copy first crosses them.
     (patrolling_zoo keeps one state per *receiver*; per link is the usual radio reading,
     where each pair of robots has its own fading.)
     """
@@ -184,6 +205,11 @@ class GilbertElliott(Channel):
         self.params = params or GilbertElliottParams()
         self.state = np.full((self.n, self.n), -1, dtype=np.int8)  # -1 unused, 0 good, 1 bad
         self._u = _uniform(rng)
+
+    def _grow(self, old: int, new: int) -> None:
+        state = np.full((new, new), -1, dtype=np.int8)
+        state[:old, :old] = self.state
+        self.state = state
 
     def _lost_reason(self, sender: int, receiver: int, t: float, sxy: XY, rxy: XY) -> str | None:
         p = self.params

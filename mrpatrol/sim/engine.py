@@ -95,6 +95,8 @@ class CommBus:
         n, dead = len(eng.strategies), self.dead
         for c in (self.sent, self.delivered, self.lost):
             c.extend([0] * (n - len(c)))
+        if self.channel is not None:  # links for the robots that joined (Channel.grow)
+            self.channel.grow(n)
         alive = [r for r in range(n) if r not in dead]
         self.others = [tuple(r for r in alive if r != s) for s in range(n)]
         handlers, strategies = eng.handlers, eng.strategies

@@ -60,7 +60,7 @@ def open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
             events.append({"kind": "slow", "at": at, "edge": i, "factor": f})
     kw["events"] = events
     kw["joins"] = bool(joins)
-    if not joins and not any("edge" in e for e in events):  # radio models: links for the initial team
+    if not any("edge" in e for e in events):  # radio models (joiners too; not with map events)
         comm = draw(st.sampled_from(["ideal", "gilbert_elliott", "path_loss", "path_loss"]))
         if comm != "ideal":
             kw["comm"] = comm
@@ -167,6 +167,34 @@ def test_path_loss_on_a_paper_map() -> None:
         assert_same_trace(py.trace, co.trace, f"{strategy} with path loss on DIAG_floor1")
 
 
+@pytest.mark.parametrize("comm", ["gilbert_elliott", "path_loss"])
+@pytest.mark.parametrize("strategy", ["sebs", "mns", "suns", "cr"])
+def test_radio_models_with_joins_equal_python(strategy: str, comm: str) -> None:
+    """Robots join (one at t = 0, two later, one of them where another robot stands) under a
+    radio model, with a sign-off and delay: the joiners' links start unused like the initial
+    team's (``Channel.grow``; the kernel's matrix is sized for every robot up front)."""
+    g = generators.grid(4, 4, 3.0)
+    events = [{"kind": "join", "at": 0.0, "vertex": 5}, {"kind": "join", "at": 40.5, "vertex": 9},
+              {"kind": "join", "at": 90.0, "vertex": 0},
+              {"kind": "fail", "at": 120.0, "robot": 1, "announce": True}]
+    params = {"gilbert_elliott": {"p_gb": 0.2, "p_bg": 0.3}, "path_loss": {"exponent": 8.0}}[comm]
+    extra = {"weights": str(need(WEIGHTS))} if strategy in ("mns", "suns") else {}
+    for more in ({}, {"delay": 1.5, "loss": 0.2}, {"comm_range": 7.0}):
+        kw = dict(strategy=strategy, n_agents=3, duration=600.0, seed=11, comm=comm, comm_params=params,
+                  events=events, **extra, **more)
+        fields = mrpatrol.Scenario.model_fields
+        sc = mrpatrol.Scenario(map="x", **{k: v for k, v in kw.items() if k in fields}, params=extra)
+        assert unsupported_reason(sc, g, get_strategy(strategy)) is None, "this scenario should compile"
+        py, co = run_both(g, **kw)
+        what = f"{strategy} with {comm} and joins {more}"
+        assert py.trace.n_agents == 6 and py.trace.realism["comm"]["sent"] > 0, what
+        if strategy != "cr":
+            assert py.trace.messages_sent[3:].min() > 0, f"{what}: every joiner should send"
+        assert py.trace.realism == co.trace.realism, \
+            f"{what}: radio counts differ: python {py.trace.realism}, compiled {co.trace.realism}"
+        assert_same_trace(py.trace, co.trace, what)
+
+
 def test_hypot_and_gauss_replay_cpython() -> None:
     from mrpatrol.sim.compiled.radio import N_RF, py_gauss, py_hypot
     from mrpatrol.sim.compiled.rng import mt_state
@@ -192,7 +220,6 @@ def test_hypot_and_gauss_replay_cpython() -> None:
      "graph_knowledge"),
     ({"comm": "path_loss", "events": [{"kind": "open", "at": 50.0, "edge": [0, 1]},
                                       {"kind": "close", "at": 5.0, "edge": [0, 1]}]}, "comm model"),
-    ({"comm": "gilbert_elliott", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "joining"),
     ({"strategy": "cbls", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "CBLS with robots joining"),
     ({"strategy": "dtap", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "DTAP with world event"),
     ({"strategy": "dtap", "events": [{"kind": "fail", "at": 5.0, "robot": 1, "announce": True}]},

@@ -87,7 +87,7 @@ class Channel(ABC):
         """Make room for robots that joined the run: ids up to ``n_agents - 1``.
 
         A joined robot starts with zero counts and links like the initial team's at the
-        start of the run (each model's :meth:`_grow` says what that means). No draw is
+        start of the run (a model with per-link state extends it too). No draw is
         made here: a join moves no draw of the model's stream. Never shrinks (a robot
         that fails keeps its id and counts).
         """
@@ -96,11 +96,7 @@ class Channel(ABC):
             return
         self.sent = np.concatenate([self.sent, np.zeros(n - self.n, dtype=np.int64)])
         self.delivered = np.concatenate([self.delivered, np.zeros(n - self.n, dtype=np.int64)])
-        self._grow(self.n, n)
         self.n = n
-
-    def _grow(self, old: int, new: int) -> None:
-        """Per-link state for the robots ``old .. new - 1`` (none in a memoryless model)."""
 
     def deliver(self, sender: int, receiver: int, t: float, sender_xy: XY, receiver_xy: XY) -> bool:
         """Whether this copy reaches ``receiver``; counts it either way."""
@@ -206,10 +202,14 @@ class GilbertElliott(Channel):
         self.state = np.full((self.n, self.n), -1, dtype=np.int8)  # -1 unused, 0 good, 1 bad
         self._u = _uniform(rng)
 
-    def _grow(self, old: int, new: int) -> None:
-        state = np.full((new, new), -1, dtype=np.int8)
-        state[:old, :old] = self.state
-        self.state = state
+    def grow(self, n_agents: int) -> None:
+        """:meth:`Channel.grow`; the joiners' links start unused (−1), like the initial team's."""
+        old = self.n
+        super().grow(n_agents)
+        if self.n > old:
+            state = np.full((self.n, self.n), -1, dtype=np.int8)
+            state[:old, :old] = self.state
+            self.state = state
 
     def _lost_reason(self, sender: int, receiver: int, t: float, sxy: XY, rxy: XY) -> str | None:
         p = self.params

@@ -7,8 +7,9 @@ buffer. The models draw from their own stream, ``random.Random`` seeded with
 with :func:`~mrpatrol.sim.compiled.rng.mt_random`:
 
 * :class:`~mrpatrol.sim.channels.GilbertElliott` — one good/bad chain per directed link
-  (``int8`` matrix, −1 until first used); per copy: the initial state if new, the loss draw,
-  the step (the same draws in the same order).
+  (``int8`` matrix over every robot of the run, joiners included, −1 until first used: what
+  ``Channel.grow`` gives a joiner); per copy: the initial state if new, the loss draw, the
+  step (the same draws in the same order).
 * :class:`~mrpatrol.sim.channels.PathLoss` — the distance between the two robots' positions
   with CPython's ``math.hypot`` (:func:`py_hypot`), the median received power as
   ``PathLossParams.mean_rx_dbm`` computes it, then the shadowing from ``random.gauss``
@@ -44,7 +45,11 @@ T27 = 134217729.0  # 2²⁷ + 1, Veltkamp's splitter (CPython's vector_norm)
 
 def radio_arrays(comm: str, comm_params: dict | None, n_agents: int, seed: int
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(radio_i, radio_f, radio_mt, radio_gs, radio_n)`` for ``comm`` (``"ideal"``: none)."""
+    """``(radio_i, radio_f, radio_mt, radio_gs, radio_n)`` for ``comm`` (``"ideal"``: none).
+
+    ``n_agents``: every robot of the run, the initial team and those that join. The
+    Gilbert–Elliott matrix is sized for all of them up front, every link unused (−1): what
+    ``Channel.grow`` gives a joiner's links at its join, with no draw, so the two agree."""
     from mrpatrol.sim.engine import CHANNEL_TAG
 
     radio_i = np.zeros(1, dtype=np.int64)

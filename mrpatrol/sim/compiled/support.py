@@ -5,7 +5,7 @@ own loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit; robot fails wi
 ``announce`` and the ideal radio only) and random walk with any of their parameters (except
 MNS's and SUNS's long-range step — one robot, or ``long_range="no_intentions"`` — on graphs
 above the dense-matrix limit); loss per recipient or per message, range and
-delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing
+delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``, with joins too); robots failing
 (``fail`` and ``attrition`` events, with or without ``announce``) and joining; map events
 under global knowledge for CR, SEBS and the random walk (:func:`_map_reason`). Everything
 else — a strategy registered by a third party or replaced under a built-in name, speed
@@ -140,8 +140,6 @@ def _comm_reason(scenario: Any) -> str | None:
         return f"comm model {comm!r} is not compiled (compiled: {', '.join(COMPILED_COMM)})"
     if comm == "ideal":
         return None if not scenario.comm_params else "comm_params without a comm model is not compiled"
-    if any(ev.kind == "join" for ev in scenario.events):
-        return f"comm model {comm!r} with robots joining is not compiled"
     if comm == "path_loss" and sys.version_info[:2] != (3, 11):
         return (f"comm model 'path_loss' on Python {sys.version_info[0]}.{sys.version_info[1]} is not "
                 "compiled (its distances replay CPython 3.11's math.hypot)")

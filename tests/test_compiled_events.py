@@ -3,7 +3,8 @@
 Extends the differential test of tests/test_compiled_engine.py: hypothesis-generated
 scenarios (its maps, teams, seeds, loss, range, delay, strategies and parameters) with
 robots joining, robots failing with and without a sign-off, attrition, and the realism
-radio models ``gilbert_elliott`` and ``path_loss``; every Trace array, the open-world
+radio models ``gilbert_elliott``, ``path_loss`` and (on the paper maps, whose floor plans
+it reads) ``line_of_sight``; every Trace array, the open-world
 fields and the radio model's counts must be those of the Python engine.
 """
 
@@ -35,11 +36,16 @@ GE_PARAMS = st.sampled_from([None, {"p_gb": 0.3, "p_bg": 0.7}, {"p_gb": 0.05, "p
 # exponents 6 and 8 put the median range at 9 m and 6 m: losses on the test maps
 PL_PARAMS = st.sampled_from([None, {"exponent": 6.0}, {"exponent": 8.0},
                              {"exponent": 8.0, "shadowing_sigma_db": 0.0}, {"exponent": 6.0, "d0": 2.0}])
+LOS_PARAMS = st.sampled_from([None, {"sample_cells": 0.0}, {"sample_cells": 1.5}, {"block_unknown": True},
+                              {"sample_cells": 9.0, "cache_size": 0}])
+RADIO_PARAMS = {"gilbert_elliott": GE_PARAMS, "path_loss": PL_PARAMS, "line_of_sight": LOS_PARAMS}
 
 
 @st.composite
-def open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
-    """A scenario of tests/test_compiled_engine.py with joins, sign-offs and a radio model."""
+def open_world(draw: Any, maps: tuple[str, ...],
+               radios: tuple[str, ...] = ("gilbert_elliott", "path_loss", "path_loss")) -> dict[str, Any]:
+    """A scenario of tests/test_compiled_engine.py with joins, sign-offs and a radio model
+    (one of ``radios``; ``line_of_sight`` needs maps with a floor plan)."""
     kw = draw(scenarios(maps))
     joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
     fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
@@ -61,10 +67,10 @@ def open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
     kw["events"] = events
     kw["joins"] = bool(joins)
     if not any("edge" in e for e in events):  # radio models (joiners too; not with map events)
-        comm = draw(st.sampled_from(["ideal", "gilbert_elliott", "path_loss", "path_loss"]))
+        comm = draw(st.sampled_from(["ideal", *radios]))
         if comm != "ideal":
             kw["comm"] = comm
-            params = draw(GE_PARAMS if comm == "gilbert_elliott" else PL_PARAMS)
+            params = draw(RADIO_PARAMS[comm])
             if params:
                 kw["comm_params"] = params
     return kw
@@ -105,9 +111,10 @@ def test_open_world_and_radio_equal_python_on_generated_maps(kw: dict[str, Any])
     _check(kw)
 
 
-@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=14, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                    HealthCheck.filter_too_much])
-@given(open_world(("DIAG_floor1", "example", "cumberland")))
+@given(open_world(("DIAG_floor1", "example", "cumberland"),
+                  ("gilbert_elliott", "path_loss", "line_of_sight", "line_of_sight")))
 def test_open_world_and_radio_equal_python_on_the_paper_maps(kw: dict[str, Any]) -> None:
     need(WEIGHTS)
     _check(kw)
@@ -214,7 +221,7 @@ def test_hypot_and_gauss_replay_cpython() -> None:
 
 
 @pytest.mark.parametrize(("extra", "reason"), [
-    ({"comm": "line_of_sight"}, "line_of_sight"),
+    ({"comm": "line_of_sight", "comm_params": {"sample_cells": 300.0}}, "sample_cells"),
     ({"strategy": "mns", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
     ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}], "graph_knowledge": "shared"},
      "graph_knowledge"),

@@ -14,7 +14,7 @@ strategy), :mod:`.kernel` (the event loop), :mod:`.decide` (the strategies; CBLS
 :mod:`.run_dtap`), :mod:`.heap`, :mod:`.rng` (MT19937 and PCG64), :mod:`.dijkstra`,
 :mod:`.cachedir`, :mod:`.runner`; for open-world runs and the realism radio models
 :mod:`.world` (fails, sign-offs, joins), :mod:`.mapstates` and :mod:`.mapkernel` (map
-events), :mod:`.bus` and :mod:`.radio`.
+events), :mod:`.bus`, :mod:`.radio` and :mod:`.los` (line of sight).
 """
 
 from __future__ import annotations

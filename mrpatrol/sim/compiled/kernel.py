@@ -150,7 +150,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     is_suns = code == SUNS
     has_radio = radio_i[0] != 0
     ideal = loss == 0.0 and not has_range and delay == 0.0 and not has_radio
-    track_legs = has_range or radio_i[0] == RADIO_PL  # positions at send time
+    track_legs = has_range or radio_i[0] >= RADIO_PL  # positions at send time (path loss, LOS)
     # a lone neural robot goes long-range and sends nothing until it hears someone (a
     # robot joined): NeuralStrategy._always_long, cleared by a non-empty inbox at an arrival
     lone = neural and long_mode == LONG_ALWAYS

@@ -15,8 +15,12 @@ with :func:`~mrpatrol.sim.compiled.rng.mt_random`:
   ``PathLossParams.mean_rx_dbm`` computes it, then the shadowing from ``random.gauss``
   (:func:`py_gauss`, with its cached second value).
 
+* :class:`~mrpatrol.sim.channels.LineOfSight` — both positions to the floor plan's cell
+  coordinates (``FloorPlan.world_to_grid``), then :func:`~mrpatrol.sim.compiled.los.los_blocked`
+  (the model's clearance pass and supercover walk, operation for operation); no draws.
+
 Counts are kept as the channel's ``stats()`` reports them: copies decided, delivered, and
-lost per reason (:data:`REASONS`). Line of sight (a floor-plan raster walk) is not compiled.
+lost per reason (:data:`REASONS`).
 """
 
 from __future__ import annotations
@@ -28,14 +32,16 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from mrpatrol.sim.compiled.los import los_blocked, los_grid
 from mrpatrol.sim.compiled.rng import mt_random, mt_state
 
-#: radio codes of the kernel
-RADIO_NONE, RADIO_GE, RADIO_PL = 0, 1, 2
-RADIO_CODES = {"gilbert_elliott": RADIO_GE, "path_loss": RADIO_PL}
+#: radio codes of the kernel (codes from :data:`RADIO_PL` on read the robots' positions)
+RADIO_NONE, RADIO_GE, RADIO_PL, RADIO_LOS = 0, 1, 2, 3
+RADIO_CODES = {"gilbert_elliott": RADIO_GE, "path_loss": RADIO_PL, "line_of_sight": RADIO_LOS}
 #: the lost-copy reasons, in the order of the kernel's counters (``radio_n[2:]``)
-REASONS = {RADIO_GE: ("burst", "good_state"), RADIO_PL: ("path_loss",)}
+REASONS = {RADIO_GE: ("burst", "good_state"), RADIO_PL: ("path_loss",), RADIO_LOS: ("no_line_of_sight",)}
 # radio_f: GE: π_b, loss_bad, loss_good, p_bg, p_gb; PL: P_tx, PL(d0), n, d0, σ, sensitivity;
+# LOS: origin x, origin y, resolution, sample_cells, pad, need (los.los_grid);
 # then the cached second normal value of random.gauss (R_HAS_GAUSS: 1.0 when one is cached)
 R_P0, R_P1, R_P2, R_P3, R_P4, R_P5, R_HAS_GAUSS, R_GAUSS = range(8)
 N_RF = 8
@@ -43,13 +49,15 @@ TWOPI = 2.0 * math.pi  # random.TWOPI
 T27 = 134217729.0  # 2²⁷ + 1, Veltkamp's splitter (CPython's vector_norm)
 
 
-def radio_arrays(comm: str, comm_params: dict | None, n_agents: int, seed: int
+def radio_arrays(comm: str, comm_params: dict | None, n_agents: int, seed: int, graph: Any = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(radio_i, radio_f, radio_mt, radio_gs, radio_n)`` for ``comm`` (``"ideal"``: none).
 
     ``n_agents``: every robot of the run, the initial team and those that join. The
     Gilbert–Elliott matrix is sized for all of them up front, every link unused (−1): what
-    ``Channel.grow`` gives a joiner's links at its join, with no draw, so the two agree."""
+    ``Channel.grow`` gives a joiner's links at its join, with no draw, so the two agree.
+    ``graph``: the map, for ``line_of_sight``'s floor plan (whose grid, :func:`.los.los_grid`,
+    takes the link matrix's slot)."""
     from mrpatrol.sim.engine import CHANNEL_TAG
 
     radio_i = np.zeros(1, dtype=np.int64)
@@ -61,12 +69,14 @@ def radio_arrays(comm: str, comm_params: dict | None, n_agents: int, seed: int
     from mrpatrol.sim.channels import make_channel
 
     rng = random.Random(int(np.random.SeedSequence([seed, CHANNEL_TAG]).generate_state(1)[0]))
-    ch = make_channel(comm, n_agents, rng, params=comm_params)
+    ch = make_channel(comm, n_agents, rng, graph=graph, params=comm_params)
     p = ch.params
     radio_i[0] = RADIO_CODES[comm]
     if comm == "gilbert_elliott":
         radio_f[:5] = p.stationary_bad, p.loss_bad, p.loss_good, p.p_bg, p.p_gb
         radio_gs = np.full((n_agents, n_agents), -1, dtype=np.int8)
+    elif comm == "line_of_sight":
+        radio_gs, radio_f[:6] = los_grid(ch)
     else:
         radio_f[:6] = (p.tx_power_dbm, p.reference_loss_db, p.exponent, p.d0, p.shadowing_sigma_db,
                        p.sensitivity_dbm)
@@ -182,6 +192,22 @@ def radio_filter(s, t, rbuf, nr, leg, radio_i, radio_f, radio_mt, radio_gs, radi
             radio_n[0] += 1
             if lost:
                 radio_n[2 if st else 3] += 1
+            else:
+                radio_n[1] += 1
+                rbuf[kept] = r
+                kept += 1
+        return kept
+    if code == RADIO_LOS:  # LineOfSight.deliver_many: world_to_grid, then _blocked per receiver
+        ox, oy, res, h, pad, need = radio_f[R_P0], radio_f[R_P1], radio_f[R_P2], radio_f[R_P3], \
+            np.int64(radio_f[R_P4]), radio_f[R_P5]
+        sx, sy = _position(leg, s, t)
+        ax, ay = (sx - ox) / res, (sy - oy) / res
+        for i in range(nr):
+            r = rbuf[i]
+            x, y = _position(leg, r, t)
+            radio_n[0] += 1
+            if los_blocked(radio_gs, pad, h, need, ax, ay, (x - ox) / res, (y - oy) / res):
+                radio_n[2] += 1
             else:
                 radio_n[1] += 1
                 rbuf[kept] = r

@@ -44,7 +44,7 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
              loss=float(scenario.loss), loss_mode=scenario.loss_mode, comm_range=scenario.comm_range,
              delay=float(scenario.delay), join_vertices=joins)
     radio = radio_arrays(scenario.comm, scenario.comm_params, scenario.n_agents + len(joins),
-                         int(scenario.seed))
+                         int(scenario.seed), graph)
     g, net = p.graph, p.net
     maps = no_states()
     if map_events(events):  # the kernel overwrites these with each map state's: copies

@@ -5,12 +5,13 @@ own loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit; robot fails wi
 ``announce`` and the ideal radio only) and random walk with any of their parameters (except
 MNS's and SUNS's long-range step — one robot, or ``long_range="no_intentions"`` — on graphs
 above the dense-matrix limit); loss per recipient or per message, range and
-delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``, with joins too); robots failing
-(``fail`` and ``attrition`` events, with or without ``announce``) and joining; map events
-under global knowledge for CR, SEBS and the random walk (:func:`_map_reason`). Everything
-else — a strategy registered by a third party or replaced under a built-in name, speed
-noise, other map events, ``line_of_sight``, any Scenario field this module does not know
-set away from its default (options added after it) — runs on the Python engine.
+delay; the radio models ``gilbert_elliott``, ``path_loss`` (on Python 3.11) and
+``line_of_sight`` (``sample_cells`` ≤ 250) (``comm=``, with robots joining too); robots
+failing (``fail`` and ``attrition`` events, with or without ``announce``) and joining; map
+events under global knowledge for CR, SEBS and the random walk (:func:`_map_reason`; with
+the ideal radio). Everything else — a strategy registered by a third party or replaced
+under a built-in name, speed noise, other map events, any Scenario field this module does
+not know set away from its default (options added after it) — runs on the Python engine.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ COMPILED_EVENTS = ("fail", "attrition", "join", "close", "open", "slow")
 #: strategies that run map events compiled (their decisions read only the map's CSR)
 MAP_EVENT_STRATEGIES = ("random", "cr", "sebs")
 #: radio models the kernel replays (:mod:`mrpatrol.sim.compiled.radio`)
-COMPILED_COMM = ("ideal", "gilbert_elliott", "path_loss")
+COMPILED_COMM = ("ideal", "gilbert_elliott", "path_loss", "line_of_sight")
 #: strategy parameters the kernel implements, per strategy (any other must be at its default:
 #: options added after it, e.g. ``share_idleness_log``, run on the Python engine)
 COMPILED_PARAMS = {
@@ -140,9 +141,27 @@ def _comm_reason(scenario: Any) -> str | None:
         return f"comm model {comm!r} is not compiled (compiled: {', '.join(COMPILED_COMM)})"
     if comm == "ideal":
         return None if not scenario.comm_params else "comm_params without a comm model is not compiled"
+    if comm == "line_of_sight":
+        return _los_reason(scenario.comm_params)
     if comm == "path_loss" and sys.version_info[:2] != (3, 11):
         return (f"comm model 'path_loss' on Python {sys.version_info[0]}.{sys.version_info[1]} is not "
                 "compiled (its distances replay CPython 3.11's math.hypot)")
+    return None
+
+
+def _los_reason(comm_params: dict | None) -> str | None:
+    """``line_of_sight``'s grid travels as int8 clearances capped at ⌈sample_cells/2⌉ + 2."""
+    from mrpatrol.errors import ConfigError
+    from mrpatrol.sim.channels import LineOfSightParams
+    from mrpatrol.sim.compiled.los import MAX_NEED, los_need
+
+    try:
+        p = LineOfSightParams(**(comm_params or {}))
+    except (ValueError, TypeError, ConfigError):
+        return None  # the run reports the bad parameter, as the Python engine would
+    if los_need(p.sample_cells) > MAX_NEED:
+        return (f"comm model 'line_of_sight' with sample_cells={p.sample_cells} is not compiled "
+                f"(at most {2 * (MAX_NEED - 2)})")
     return None
 
 

@@ -2,8 +2,9 @@
 
 The differential scenarios of tests/test_compiled_engine.py drawn for CBLS alone (every
 parameter: averages, reward, weights' bounds, look-ahead weight, intention expiry), on
-generated and paper maps with loss, delay, range and robot fails; plus the builtin-sum
-replica the posteriors and the entropy depend on.
+generated and paper maps with loss, delay, range, robot fails and robots joining (a
+joiner's ``on_start``: its vertex's last visit at the join's time + START_BIAS and a visit
+count of 1); plus the builtin-sum replica the posteriors and the entropy depend on.
 """
 
 from __future__ import annotations
@@ -37,6 +38,55 @@ def test_compiled_cbls_equals_python_on_generated_maps(kw: dict[str, Any]) -> No
 def test_compiled_cbls_equals_python_on_the_paper_maps(kw: dict[str, Any]) -> None:
     map_path("DIAG_floor1")
     _check(kw)
+
+
+@st.composite
+def joining(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
+    """A CBLS scenario of tests/test_compiled_engine.py plus one to three robots joining."""
+    kw = draw(scenarios(maps, ONLY_CBLS))
+    at = st.sampled_from([0.0, 0.5, 20.0, 37.0, 100.25, 119.0])
+    kw["events"] += [{"kind": "join", "at": t, "vertex": v}
+                     for t, v in draw(st.lists(st.tuples(at, st.integers(0, 40)), min_size=1, max_size=3))]
+    return kw
+
+
+def _check_joins(kw: dict[str, Any]) -> None:
+    from tests.test_compiled_engine import _graph
+
+    n = _graph(kw["map"], kw["map_seed"]).n_vertices
+    kw = {**kw, "events": [{**e, "vertex": e["vertex"] % n} if e["kind"] == "join" else e
+                           for e in kw["events"]]}
+    _check(kw)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(joining(("grid", "cycle", "random", "detour", "irregular")))
+def test_compiled_cbls_with_robots_joining_equals_python(kw: dict[str, Any]) -> None:
+    _check_joins(kw)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(joining(("DIAG_floor1", "grid", "example", "cumberland")))
+def test_compiled_cbls_with_robots_joining_on_the_paper_maps(kw: dict[str, Any]) -> None:
+    map_path("DIAG_floor1")
+    _check_joins(kw)
+
+
+def test_a_cbls_joiner_starts_its_statistics_like_the_initial_team() -> None:
+    """The smallest case the missing join ``on_start`` broke (a lone robot and a joiner at
+    t = 0, the joiner's decisions diverged at row 69), and joiners in a longer run."""
+    from mrpatrol import generators
+
+    py, co = run_both(generators.grid(3, 4, 3.0), strategy="cbls", n_agents=1, duration=120.0, seed=0,
+                      delay=0.5, events=[{"kind": "join", "at": 0.0, "vertex": 0}])
+    assert_same_trace(py.trace, co.trace, "a lone CBLS robot and a joiner at t = 0")
+    g = mrpatrol.load_graph(map_path("DIAG_floor1"))
+    events = [{"kind": "join", "at": 600.0, "vertex": 5}, {"kind": "join", "at": 1800.0, "vertex": 40},
+              {"kind": "fail", "at": 900.0, "robot": 2, "announce": True}]
+    for extra in ({}, {"averages": "upstream", "reward": "counts", "delay": 0.5, "comm": "gilbert_elliott"}):
+        py, co = run_both(g, strategy="cbls", n_agents=6, duration=2400.0, seed=3, events=events, **extra)
+        assert py.trace.n_agents == 8 and (py.trace.visit_agent >= 6).sum() > 10, "the joiners should patrol"
+        assert_same_trace(py.trace, co.trace, f"cbls with joiners on DIAG_floor1 {extra}")
 
 
 def test_compiled_cbls_on_a_paper_setting() -> None:

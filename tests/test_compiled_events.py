@@ -95,8 +95,8 @@ def _check(kw: dict[str, Any]) -> None:
     sc = mrpatrol.Scenario(map="x", **{k: v for k, v in kw.items() if k in mrpatrol.Scenario.model_fields},
                            params={k: v for k, v in kw.items() if k not in mrpatrol.Scenario.model_fields})
     why = unsupported_reason(sc, graph, get_strategy(kw["strategy"]))
-    # ties: the engine's own solve order decides those; CBLS with joins runs on Python only
-    assume(why is None or ("ties" not in why and "CBLS with robots joining" not in why))
+    # ties: the engine's own solve order decides those
+    assume(why is None or "ties" not in why)
     py, co = run_both(graph, **kw)
     assert_same_trace(py.trace, co.trace, what)
     assert py.trace.realism == co.trace.realism, \
@@ -227,7 +227,6 @@ def test_hypot_and_gauss_replay_cpython() -> None:
      "graph_knowledge"),
     ({"comm": "path_loss", "events": [{"kind": "open", "at": 50.0, "edge": [0, 1]},
                                       {"kind": "close", "at": 5.0, "edge": [0, 1]}]}, "comm model"),
-    ({"strategy": "cbls", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "CBLS with robots joining"),
     ({"strategy": "dtap", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "DTAP with world event"),
     ({"strategy": "dtap", "events": [{"kind": "fail", "at": 5.0, "robot": 1, "announce": True}]},
      "fail with announce"),

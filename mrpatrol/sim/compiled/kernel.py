@@ -293,6 +293,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             elif code == SEBS:
                 last[a, v] = last[a, v] if last[a, v] >= START_BIAS else START_BIAS
                 amin[a] = -1
+            elif cbls:  # CBLS.on_start at the join's time
+                last[a, v] = t + START_BIAS
+                ccount[a, v] = 1
             if nv == len(vt):
                 vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
             vt[nv], va[nv], vv[nv], vg[nv] = t, a, v, True

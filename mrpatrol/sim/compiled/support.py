@@ -103,8 +103,6 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
         return _neural_reason(scenario, graph, params)
     if name == "dtap":
         return _dtap_reason(scenario, graph)
-    if name == "cbls" and any(ev.kind == "join" for ev in scenario.events):
-        return "CBLS with robots joining is not compiled"
     return None
 
 

@@ -155,6 +155,33 @@ def test_line_of_sight_runs_equal_python_on_the_paper_maps(strategy: str) -> Non
         assert_same_trace(py.trace, co.trace, what)
 
 
+def test_numpy_and_numba_hypot_agree() -> None:
+    """The piece count ``ceil(hypot(d) / h)`` must be the same number in both engines."""
+    from numba import njit
+
+    @njit
+    def hypots(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        out = np.empty(len(x))
+        for i in range(len(x)):
+            out[i] = np.hypot(x[i], y[i])
+        return out
+
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.normal(0, 300, 200_000), rng.uniform(-1, 1, 1000) * 1e-300, [0.0, 3.0, -0.0]])
+    y = np.concatenate([rng.normal(0, 300, 200_000), rng.uniform(-1, 1, 1000), [0.0, 4.0, 5.0]])
+    bad = np.flatnonzero(hypots(x, y) != np.hypot(x, y))
+    assert bad.size == 0, f"numba's hypot differs from numpy's at {[(x[i], y[i]) for i in bad[:3]]}"
+
+
+def test_line_of_sight_uses_the_one_kernel_signature() -> None:
+    from mrpatrol.sim.compiled.kernel import run
+
+    g = mrpatrol.load_graph(map_path("example"))
+    for comm in ("line_of_sight", "gilbert_elliott", "ideal"):
+        mrpatrol.simulate(g, strategy="sebs", n_agents=2, duration=60.0, comm=comm, engine="compiled")
+    assert len(run.signatures) == 1, f"the kernel was compiled for {len(run.signatures)} signatures"
+
+
 def test_a_huge_sampling_spacing_falls_back() -> None:
     g = mrpatrol.load_graph(map_path("example"))
     sc = mrpatrol.Scenario(map="x", strategy="sebs", n_agents=2, comm="line_of_sight",

@@ -83,9 +83,11 @@ GOLDEN = {
     "mns/DIAG_floor1/ideal/12/0": "d2438053672fa10cf29d23ca850be3bebfd2cc9827f1b097391f832e0f2b35c1",
     # vns (issue 14) was added after the rewrite: digests of its first version with the
     # packaged weights (mrpatrol/models/data/vns.json), pinning them too
+    # VNS: the two lossy digests changed when a teammate unheard for δ of travel became
+    # "presumed gone" and the weights were refitted under that rule (issue 14, attrition)
     "vns/grid/ideal/3/1": "16d7a701abe95bf4ffc19a55d35507336374aa425498c6afa891b72361cb6f03",
-    "vns/irregular/loss_delay/4/2": "766ba09e62b74d3c0fc987e5a81599957bb5353f82d93cb96ad47c331deeef23",
-    "vns/irregular/pm_range_noise/3/3": "83506b36448d6e23873607d6d7ce3be7adb97a7edf069d57c3aa0cf6b3a39ab6",
+    "vns/irregular/loss_delay/4/2": "8114392af8180cfddd537c11794677701c9ca46ea49e2e2e109424d65375575f",
+    "vns/irregular/pm_range_noise/3/3": "4bc7b43238b332411e64e02871f4b407d6d410080a37d40ee955de604c909479",
     "vns/grid/slow_range/2/4": "f99f24acc07e3f3157e3321a5cc39f3ff8d4490af532240b9e5fdf6d0e4fe5a6",
     "suns/DIAG_floor1/ideal/12/0": "d8763f8b511b23402e8f5f277076d63184ba80c32db227a8f36dc8d58e647558",
     "sebs/DIAG_floor1/loss_delay/12/0": "e449ef493446d4bd1b1307cf35bcdde4892065edc0c5853824989c76ae495df5",

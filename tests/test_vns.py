@@ -174,3 +174,34 @@ def test_a_team_robot_that_heard_nobody_uses_the_neighbour_rule() -> None:
     got, msgs = r.on_arrival(14, t)
     assert got == want, f"heard nobody: neighbour rule gives {want}, VNS chose {got} (cell step: {cell})"
     assert msgs and msgs[0].data == (14, got), f"a team robot still announces its step: {msgs}"
+
+
+def test_a_teammate_silent_for_longer_than_delta_is_presumed_gone() -> None:
+    """A failed robot's last intention stays held until it expires (intent_ttl edges' time);
+    while it aged, every survivor counted the team's positions as stale and ranked its
+    neighbours (resilience, grid with 12 robots: mean-max 1.48× MNS). A teammate unheard for
+    longer than δ of travel (its team proximity is 0 by then) is now left out of G and of
+    the staleness test, so the survivors go back to their cells."""
+    g = _line()  # δ = eccentricity of the start vertex 0 = 9 m; speed 1 m/s
+    r = _robot(g, n_agents=3)
+    r.speed = 1.0
+    r.on_message(Message(2, INTENT, (8, 9)), 1.0)  # teammate 2: last heard at t = 1
+    r.on_message(Message(1, INTENT, (5, 6)), 11.5)  # teammate 1: fresh
+    r.read_inbox()
+    assert r.intent[2] == 9 and r.intent[1] == 6, f"both intentions are held: {r.intent}"
+    team = r._team_distance(12.0, g.n_vertices)  # teammate 2's slack: 1·11 − 1 = 10 m ≥ δ
+    assert not r._stale, "a teammate silent for longer than δ of travel must not make the team stale"
+    assert list(team) == [6, 5, 4, 3, 2, 1, 0, 1, 2, 3], f"G must be the distance to 6 alone: {team}"
+    r._team_distance(9.5, g.n_vertices)  # 8.5 − 1 = 7.5 m < δ: still a teammate, and stale
+    assert r._stale, "a teammate unheard for 7.5 m of travel (< δ) still counts, and is stale"
+
+
+def test_a_team_whose_teammates_all_fell_silent_uses_the_neighbour_rule() -> None:
+    g = _line()
+    r = _robot(g, n_agents=2)
+    r.speed = 1.0
+    r.on_message(Message(1, INTENT, (8, 9)), 1.0)
+    r.read_inbox()
+    team = r._team_distance(12.0, g.n_vertices)
+    assert r._stale, "every teammate presumed gone: stale (neighbour rule), not a lone robot's cell"
+    assert np.isinf(team).all(), team

@@ -18,7 +18,8 @@ each robot the teammates' announced goals, and at each vertex c it
    MNS's long-range step does;
 4. falls back to MNS's neighbour rule (network utility of each neighbour minus
    ``intention_penalty`` per announcing robot) if its cell holds no vertex but c, while the
-   teammates' positions are stale, and whenever a robot of a team knows no teammate's goal
+   teammates' positions are stale (a teammate unheard for longer than δ of travel is
+   presumed gone and left out), and whenever a robot of a team knows no teammate's goal
    (at its first decision, or when every message is lost: without this rule every robot's
    cell would be the whole graph and the team would chase one idlest vertex);
 5. broadcasts ``intent(reached=c, next=w)`` as SUNS/MNS do (a lone robot sends nothing).
@@ -115,26 +116,35 @@ class VNS(NeuralStrategy):
         length`` of that goal: its distances grow by the slack, so the robot keeps
         claiming the vertices the teammate may have left (a gap in coverage costs more
         than a double visit), and a slack above one second's travel marks the team's
-        positions as stale (:meth:`_cell_step` then uses MNS's neighbour rule). With ideal
+        positions as stale (:meth:`_cell_step` then uses MNS's neighbour rule). A teammate
+        whose slack has reached δ (its team proximity is 0 by then) is presumed gone — a
+        failed robot's last intention stays held until it expires, ``intent_ttl`` edges'
+        time — and is left out of G and of the staleness test, so the survivors go back
+        to their cells within δ of travel instead of ranking neighbours until the expiry;
+        if every known teammate is presumed gone the positions count as stale. With ideal
         communication every intention is superseded on arrival: G is the plain distance
         to the goals.
         """
         me = self.agent_id
         held = self.expiry.held if self.expiry.ttl is not None else ()
         lens, speed = self.graph.adjacency_lengths, self.speed
-        goals, slacks, late = [], [], 0.0
+        gone = 1.0 / self.inv_delta  # slack at which the team proximity is 0
+        goals, slacks, late, dropped = [], [], 0.0, False
         for s, g in enumerate(self.intent):
             if g < 0 or s == me:
                 continue
-            goals.append(g)
             item = held[s] if s < len(held) else None
             slack = 0.0
             if item is not None:
                 msg, delivered = item
                 slack = max(speed * (t - delivered) - lens[msg.data[0]].get(g, 0.0), 0.0)
+            if slack >= gone:
+                dropped = True
+                continue
+            goals.append(g)
             slacks.append(slack)
             late = max(late, slack)
-        self._stale = late > speed
+        self._stale = late > speed or (dropped and not goals)
         if not goals:
             return np.full(n, np.inf)
         paths = self.graph.paths

@@ -73,7 +73,9 @@ def from_vector(x: Sequence[float], digits: int = SEARCH_DIGITS) -> VNSWeights:
 def team_indices(w: VNSWeights, frozen_neurons: int) -> list[int]:
     """Indices of :func:`to_vector` that the ``team`` search frees: every neuron's ``g``, all
     of the neurons after the first ``frozen_neurons``, and the margin. With the first
-    neurons an MNS (g = 0 at the start), a lone robot then stays exactly that MNS.
+    neurons an MNS (g = 0 at the start), a lone robot keeps those neurons' terms; the freed
+    neurons after them act on its idleness and distance inputs too, so it is not exactly
+    that MNS.
 
     Examples
     --------

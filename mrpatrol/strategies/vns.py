@@ -13,7 +13,8 @@ each robot the teammates' announced goals, and at each vertex c it
 3. scores each candidate with a small network (:class:`mrpatrol.models.vns_weights.VNSNetwork`):
    ``Σ_k act(a_k·I(v)/I_max + b_k·D(c,v)/δ + g_k·max(1 − G(v)/δ, 0), alpha_k)`` (the
    MNS with a team-proximity input added: 1 at a teammate's goal, 0 from δ away or with
-   no teammate known, so a lone robot is exactly an MNS robot), aims at the best one
+   no teammate known, so a lone robot is an MNS robot with the network's neurons — the
+   package MNS's three plus the fourth neuron's idleness and distance terms), aims at the best one
    (lowest id on ties) and steps to the neighbour w minimising ``D(c,w) + D(w,T)``, as
    MNS's long-range step does;
 4. falls back to MNS's neighbour rule (network utility of each neighbour minus

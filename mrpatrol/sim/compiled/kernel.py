@@ -17,6 +17,7 @@ from numba import njit
 
 from mrpatrol.sim.compiled import decide as D
 from mrpatrol.sim.compiled import decide_cbls as DC
+from mrpatrol.sim.compiled import decide_vns as V
 from mrpatrol.sim.compiled import mapkernel as M
 from mrpatrol.sim.compiled.bus import _position, grow_msg, sign_off
 from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, heapify, make_key, pop, push
@@ -43,6 +44,7 @@ from mrpatrol.sim.compiled.pack import (
     F_SLOPE,
     F_SPEED,
     F_TTL,
+    F_VNS_SLACK,
     I_ACT,
     I_CB_COUNTS,
     I_CB_FORK,
@@ -58,6 +60,7 @@ from mrpatrol.sim.compiled.pack import (
     RANDOM,
     SEBS,
     SUNS,
+    VNS,
 )
 from mrpatrol.sim.compiled.radio import RADIO_PL, radio_filter
 from mrpatrol.sim.compiled.rng import mt_random
@@ -144,7 +147,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     ttl, bound, penalty = fpar[F_TTL], fpar[F_BOUND], fpar[F_PENALTY]
     g1, g2, logk = fpar[F_G1], fpar[F_G2], fpar[F_LOGK]
     c0, c1, slope, ob1, ob2 = fpar[F_C0], fpar[F_C1], fpar[F_SLOPE], fpar[F_OB1], fpar[F_OB2]
-    neural = MNS <= code <= SUNS  # MNS or SUNS
+    vns = code == VNS
+    neural = MNS <= code <= SUNS or vns  # MNS, SUNS or VNS
     cbls = code == CBLS
     messaging = neural or code == SEBS or cbls
     is_suns = code == SUNS
@@ -164,7 +168,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     last = np.zeros((k if beliefs else 0, n))
     amin = np.full(k, -1, dtype=np.int64)
     # recency lists for the idlest vertex on large graphs (see decide.oldest_visit)
-    lru = neural and n > LRU_MIN_VERTICES
+    lru = neural and not vns and n > LRU_MIN_VERTICES  # VNS's inference sets past visits
     link = np.zeros((k if lru else 0, n + 1, 2), dtype=np.int32)
     if lru:
         for a in range(k):
@@ -196,6 +200,13 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     ccount, cavg, ch, cdec, cfs, cbuf = DC.make_state(k if cbls else 0, n, len(indices), maxdeg,
                                                       fpar[F_CB_H0])
     rbuf = np.empty(k, dtype=np.int64)
+    # VNS (decide_vns): per receiver and sender the last heard (reached, next, time); G(v)
+    kv = k if vns else 0
+    heard_r = np.full((kv, kv), -1, dtype=np.int64)
+    heard_g = np.full((kv, kv), -1, dtype=np.int64)
+    heard_t = np.zeros((kv, kv))
+    team = np.empty(n if vns else 0)
+    vslack = fpar[F_VNS_SLACK]
     alive = np.ones(k, dtype=np.bool_)
     ndead = np.int64(0)
     nfail, nf = len(fail_t), 0
@@ -337,6 +348,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     DC.deliver_all(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf, 1,
                                    s, msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
                 else:
+                    if vns:
+                        V.hear(heard_r, heard_g, heard_t, last, amin, link, lru, ms_nh[cur], indptr, indices,
+                               lengths, dmat, speed, a, s, msg[payload, 1], msg[payload, 2], t)
                     D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
                                    msg[payload, 1], msg[payload, 2], msg[payload, 1 if changed else 3], t)
                 continue
@@ -401,7 +415,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         if i != a and intent[a, i] >= 0:
                             go_long = False
                             break
-                if go_long and is_suns:
+                if vns:
+                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, v, t, inv_imax,
+                                   inv_delta[a], penalty, vslack, speed, indptr, indices, lengths, nbdist,
+                                   dmat, neurons, team)
+                elif go_long and is_suns:
                     nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, indptr, indices,
                                             nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
                 elif go_long:
@@ -428,6 +446,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         DC.deliver_all(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl, rbuf,
                                        nr, a, v, nxt, arc, t)
                     else:
+                        if vns:
+                            V.hear_all(heard_r, heard_g, heard_t, last, amin, link, lru, ms_nh[cur], indptr,
+                                       indices, lengths, dmat, speed, rbuf, nr, a, v, nxt, t)
                         D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a,
                                       v, nxt, arc, t)
                     if lone:
@@ -469,6 +490,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                             DC.deliver_all(last, ccount, cavg, cfs, fork, intent, cnt, deliv, sarc, has_ttl,
                                            rbuf, nr, a, v, nxt, arc, t)
                         else:
+                            if vns:
+                                V.hear_all(heard_r, heard_g, heard_t, last, amin, link, lru, ms_nh[cur],
+                                           indptr, indices, lengths, dmat, speed, rbuf, nr, a, v, nxt, t)
                             D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr,
                                           a, v, nxt, arc, t)
                         if lone:

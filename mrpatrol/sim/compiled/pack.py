@@ -26,7 +26,10 @@ from mrpatrol.sim.compiled.rng import mt_state, pcg_state
 #: strategy codes of the kernel
 RANDOM, CR, SEBS, MNS, SUNS = 0, 1, 2, 3, 4
 CBLS = 5
-CODES = {"random": RANDOM, "cr": CR, "sebs": SEBS, "mns": MNS, "suns": SUNS, "cbls": CBLS}
+VNS = 6
+CODES = {"random": RANDOM, "cr": CR, "sebs": SEBS, "mns": MNS, "suns": SUNS, "cbls": CBLS, "vns": VNS}
+#: the neural strategies (NeuralStrategy's beliefs, intentions and long-range modes)
+NEURAL = (MNS, SUNS, VNS)
 #: MNS activations: the unrolled three-neuron C++ form, the C++ loop, Flux's max(αz, z)
 ACT_CPP3, ACT_CPP, ACT_JULIA = 0, 1, 2
 #: long-range modes of the neural strategies: never, always (one robot), when nobody heard
@@ -207,7 +210,9 @@ I_PER_MESSAGE, I_HAS_RANGE, I_HAS_TTL, I_NORM_CURRENT, I_LONG, I_ACT, I_UNHEARD 
 # CBLS: lookahead_weight, h_init, h_min, h_max; averages == "fork", reward == "counts"
 F_CB_W1, F_CB_H0, F_CB_HMIN, F_CB_HMAX = range(16, 20)
 I_CB_FORK, I_CB_COUNTS = range(7, 9)
-N_F, N_I = 20, 9
+# VNS: 1 + margin, the slack of the robot's Voronoi cell (decide_vns)
+F_VNS_SLACK = 20
+N_F, N_I = 21, 9
 
 
 def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: list[int],
@@ -224,9 +229,9 @@ def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: 
     ipar[I_HAS_RANGE] = comm_range is not None
     net: dict[str, np.ndarray] = {}
     need_dense = False
-    if code in (MNS, SUNS):
+    if code in NEURAL:
         net, need_dense = _neural(graph, strategy, params, n_agents, fpar, ipar)
-    if code in (MNS, SUNS, SEBS, CBLS):
+    if code in (*NEURAL, SEBS, CBLS):
         ttl = params.intent_ttl
         ipar[I_HAS_TTL] = ttl is not None
         if ttl is not None:
@@ -237,7 +242,7 @@ def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: 
         net = _sebs(graph, params, n_agents, fpar)
     if code == CBLS:
         net = _cbls(graph, params, fpar, ipar)
-    if code in (MNS, SUNS):
+    if code in NEURAL:
         which = (np.arange(graph.n_vertices) if ipar[I_NORM_CURRENT]
                  else np.asarray([*starts, *join_vertices], dtype=np.int64))
         ecc = eccentricities(graph, np.unique(which))
@@ -258,6 +263,8 @@ def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
     elif params.long_range == "no_intentions":
         ipar[I_LONG] = LONG_UNHEARD
     ipar[I_UNHEARD] = params.long_range == "no_intentions"  # for the robots joining a lone one
+    if strategy == "vns":
+        return _vns(graph, params, fpar), True
     model = "mns" if strategy == "mns" else "sun"
     w = resolve_weights(params.weights, model, strategy)
     net: dict[str, np.ndarray] = {}
@@ -273,6 +280,32 @@ def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
         fpar[F_OB1] = w.f1_out.bias[0] if w.f1_out.bias else 0.0
         fpar[F_OB2] = w.f2_out.bias[0] if w.f2_out.bias else 0.0
     return net, ipar[I_LONG] != LONG_NEVER
+
+
+def _vns(graph: PatrolGraph, params: Any, fpar: np.ndarray) -> dict[str, np.ndarray]:
+    """VNS's network as rows ``(a, b, g, alpha)`` (in ``neurons``), its cell slack ``1 + margin``
+    and ``nh``, the next hops along ``paths.path`` (the dense predecessor matrix transposed,
+    in the map-state table's layout, :func:`.mapstates.pack_states`)."""
+    from mrpatrol.models.vns_weights import VNSNetwork, resolve_vns_weights
+
+    net = VNSNetwork(resolve_vns_weights(params.weights))
+    fpar[F_VNS_SLACK] = 1.0 + net.margin  # VNS._slack
+    neurons = np.array([(u.a, u.b, u.g, u.alpha) for u in net.weights.neurons], dtype=np.float64)
+    return {"neurons": neurons.reshape(-1, 4), "nh": next_hops(graph)}
+
+
+def next_hops(graph: PatrolGraph) -> np.ndarray:
+    """``(1, N, N)`` int32: ``[0, u, target]`` is the vertex after ``u`` on ``paths.path(u,
+    target)`` (dense graphs; kept per graph)."""
+    def build() -> np.ndarray:  # writable, as every kernel array (one signature); never written
+        return np.array(graph.paths._dense[1].T, dtype=np.int32, order="C")[None]
+
+    memo = _graph_memo(graph, "next_hops")
+    if memo is None:
+        return build()
+    if "nh" not in memo:
+        memo["nh"] = build()
+    return memo["nh"]
 
 
 def _mlp_rows(hidden: Any, out: Any) -> np.ndarray:

@@ -46,6 +46,8 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     radio = radio_arrays(scenario.comm, scenario.comm_params, scenario.n_agents, int(scenario.seed))
     g, net = p.graph, p.net
     maps = no_states()
+    if "nh" in net:  # VNS's path inference reads the map's next hops (state 0: the map itself)
+        maps = (*maps[:6], net["nh"], *maps[7:])
     if map_events(events):  # the kernel overwrites these with each map state's: copies
         maps = pack_states(solve(graph, events), scenario.strategy, params, scenario.n_agents,
                            float(scenario.speed))

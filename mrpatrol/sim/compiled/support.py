@@ -2,15 +2,17 @@
 
 Covered: point motion at a constant speed; the built-in MNS, SUNS, CR, SEBS, CBLS, DTAP (its
 own loop, :mod:`.kernel_dtap`; maps up to the dense-matrix limit; robot fails without
-``announce`` and the ideal radio only) and random walk with any of their parameters (except
-MNS's and SUNS's long-range step — one robot, or ``long_range="no_intentions"`` — on graphs
-above the dense-matrix limit); loss per recipient or per message, range and
-delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing
-(``fail`` and ``attrition`` events, with or without ``announce``) and joining; map events
-under global knowledge for CR, SEBS and the random walk (:func:`_map_reason`). Everything
-else — a strategy registered by a third party or replaced under a built-in name, speed
-noise, other map events, ``line_of_sight``, any Scenario field this module does not know
-set away from its default (options added after it) — runs on the Python engine.
+``announce`` and the ideal radio only), VNS (:mod:`.decide_vns`; maps up to the
+dense-matrix limit) and random walk with any of their parameters (except MNS's and SUNS's
+long-range step — one robot, or ``long_range="no_intentions"`` — on graphs above the
+dense-matrix limit, and ``long_range="never"`` of MNS, SUNS and VNS); loss per recipient
+or per message, range and delay; the radio models ``gilbert_elliott`` and ``path_loss``
+(``comm=``); robots failing (``fail`` and ``attrition`` events, with or without
+``announce``) and joining; map events under global knowledge for CR, SEBS and the random
+walk (:func:`_map_reason`). Everything else — a strategy registered by a third party or
+replaced under a built-in name, speed noise, other map events, ``line_of_sight``, any
+Scenario field this module does not know set away from its default (options added after
+it) — runs on the Python engine.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ SUPPORTED = {
     "suns": "mrpatrol.strategies.suns.SUNS",
     "dtap": "mrpatrol.strategies.dtap.DTAP",
     "cbls": "mrpatrol.strategies.cbls.CBLS",
+    "vns": "mrpatrol.strategies.vns.VNS",
 }
 #: Scenario fields the compiled engine implements (any other must be at its default)
 HANDLED_FIELDS = frozenset({
@@ -54,9 +57,11 @@ COMPILED_PARAMS = {
     "dtap": frozenset({"timeout", "theta_idleness", "theta_hop", "hist", "ties", "initial_idleness",
                        "cost_unit", "quantise", "learn_passes", "silence_timeout"}),
     "cbls": frozenset({"lookahead_weight", "h_init", "h_min", "h_max", "averages", "reward", "intent_ttl"}),
+    "vns": frozenset({"weights", "distance_norm", "long_range", "intention_penalty", "intent_ttl"}),
 }
 #: parameter values the kernel does not implement
-UNCOMPILED_VALUES = {("suns", "long_range"): ("never",), ("mns", "long_range"): ("never",)}
+UNCOMPILED_VALUES = {("suns", "long_range"): ("never",), ("mns", "long_range"): ("never",),
+                     ("vns", "long_range"): ("never",)}
 #: agents must fit the heap key (mrpatrol.sim.compiled.heap)
 MAX_AGENTS = 1 << 20
 #: MNS neurons summed in numpy's order for the long-range step (a plain loop below 8)
@@ -100,6 +105,8 @@ def unsupported_reason(scenario: Any, graph: PatrolGraph, strategy_cls: type) ->
         return f"more than {MAX_AGENTS} robots"
     if name in ("mns", "suns"):
         return _neural_reason(scenario, graph, params)
+    if name == "vns":
+        return _vns_reason(graph)
     if name == "dtap":
         return _dtap_reason(scenario, graph)
     if name == "cbls" and any(ev.kind == "join" for ev in scenario.events):
@@ -176,6 +183,13 @@ def _dtap_reason(scenario: Any, graph: PatrolGraph) -> str | None:
         return "DTAP on a graph above the dense-matrix limit is not compiled"
     if is_cut(graph):
         return "DTAP on a disconnected graph is not compiled"
+    return None
+
+
+def _vns_reason(graph: PatrolGraph) -> str | None:
+    """VNS (:mod:`.decide_vns`) reads rows of the dense distance and predecessor matrices."""
+    if not graph.paths.dense:
+        return "VNS on a graph above the dense-matrix limit is not compiled"
     return None
 
 

@@ -1,0 +1,249 @@
+"""VNS (:mod:`mrpatrol.strategies.vns`) for the compiled kernel, operation for operation.
+
+* :func:`hear` — ``VNS.read_inbox``: per receiver and sender the last heard intention
+  ``(reached, next, delivery time)``, and the path gap inference ``VNS._infer_path``
+  along ``paths.path`` (the dense predecessor matrix, transposed: ``nh[u, target]`` is the
+  vertex after ``u`` towards ``target``, the same ties). It runs when a message is
+  delivered, before the intention is applied (:func:`.decide.apply_intent`): both only
+  raise last-visit times, so the belief at the next decision is the one the Python
+  robot builds when it reads its inbox.
+* :func:`team_distance` — ``VNS._team_distance`` and ``_stale``: G(v), the distance to the
+  nearest teammate's announced goal plus the slack of a held intention's age. **The one
+  place the team/staleness rule lives in the kernel**: a change to the Python rule is
+  ported here.
+* :func:`decide` — ``_local_step`` / ``_long_range_step``: the slack Voronoi cell, the
+  network over it and the step towards the best vertex (``_cell_step``), MNS's neighbour
+  rule with the VNS utilities while the team is stale or the cell empty
+  (``_neighbour_step``), and the heard-nobody rule (``NeuralStrategy._local_step``).
+* :func:`unit` — :meth:`mrpatrol.models.vns_weights.VNSNetwork.utilities` for one vertex:
+  ``(x1·a + x2·b) + x3·g`` per neuron as numpy's broadcast sums it, the leaky activation,
+  and the neurons summed in ``ndarray.sum(axis=1)``'s order (sequential below 8 neurons,
+  numpy's 8-way pairwise blocks from 8 on).
+
+Dense graphs only (the distance and predecessor matrices); the kernel's belief keeps no
+recency lists for VNS, whose inference sets last visits in the past.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from mrpatrol.sim.compiled import decide as D
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _arc(v, w, indptr, indices):
+    for k in range(indptr[v], indptr[v + 1]):
+        if indices[k] == w:
+            return k
+    return -1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _y(neurons, i, x1, x2, x3):
+    """Neuron ``i``: ``np.where(z > 0, z, alpha * z)`` of ``z = (x1·a + x2·b) + x3·g``."""
+    z = x1 * neurons[i, 0] + x2 * neurons[i, 1] + x3 * neurons[i, 2]
+    return z if z > 0 else neurons[i, 3] * z
+
+
+@njit(cache=True, nogil=True)
+def unit(neurons, x1, x2, x3):
+    """One vertex's utility, summed over the neurons as numpy's pairwise sum does (the
+    reduction starts from 0.0; below 8 terms a plain loop, else eight running sums over
+    blocks of 8, combined as ((r0+r1)+(r2+r3))+((r4+r5)+(r6+r7)), then the rest)."""
+    k = neurons.shape[0]
+    if k < 8:
+        acc = 0.0
+        for i in range(k):
+            acc += _y(neurons, i, x1, x2, x3)
+        return acc
+    r0 = _y(neurons, 0, x1, x2, x3)
+    r1 = _y(neurons, 1, x1, x2, x3)
+    r2 = _y(neurons, 2, x1, x2, x3)
+    r3 = _y(neurons, 3, x1, x2, x3)
+    r4 = _y(neurons, 4, x1, x2, x3)
+    r5 = _y(neurons, 5, x1, x2, x3)
+    r6 = _y(neurons, 6, x1, x2, x3)
+    r7 = _y(neurons, 7, x1, x2, x3)
+    i = 8
+    end = k - k % 8
+    while i < end:
+        r0 += _y(neurons, i, x1, x2, x3)
+        r1 += _y(neurons, i + 1, x1, x2, x3)
+        r2 += _y(neurons, i + 2, x1, x2, x3)
+        r3 += _y(neurons, i + 3, x1, x2, x3)
+        r4 += _y(neurons, i + 4, x1, x2, x3)
+        r5 += _y(neurons, i + 5, x1, x2, x3)
+        r6 += _y(neurons, i + 6, x1, x2, x3)
+        r7 += _y(neurons, i + 7, x1, x2, x3)
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < k:
+        res += _y(neurons, i, x1, x2, x3)
+        i += 1
+    return 0.0 + res
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _near(team_v, k):
+    """``np.maximum(1.0 - G·k, 0.0)`` (NaN propagates, as numpy's maximum does)."""
+    x = 1.0 - team_v * k
+    return x if (x > 0.0 or x != x) else 0.0
+
+
+@njit(cache=True, nogil=True)
+def hear(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, s, reached, nxt,
+         t):
+    """``VNS.read_inbox`` for robot ``r`` hearing ``intent(reached, nxt)`` from ``s`` at ``t``:
+    record it as the sender's last heard intention and, when it does not start where the
+    previous one ended (messages lost in between), ``VNS._infer_path``: the sender went
+    from the old ``next`` g0 to ``reached`` along ``paths.path``, each vertex visited at the
+    earliest time consistent with the old message, only while that is before ``t``."""
+    r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
+    hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
+    if r0 < 0 or g0 == reached:
+        return
+    arc = _arc(r0, g0, indptr, indices)
+    at = t0 + (lengths[arc] if arc >= 0 else dmat[r0, g0]) / speed
+    if not at < t:
+        return
+    D.visit(last, amin, link, lru, r, g0, at)
+    u = g0
+    while True:
+        v = nh[u, reached]
+        if v == reached:
+            return
+        arc = _arc(u, v, indptr, indices)
+        at += (lengths[arc] if arc >= 0 else 0.0) / speed
+        if not at < t:
+            return
+        D.visit(last, amin, link, lru, r, v, at)
+        u = v
+
+
+@njit(cache=True, nogil=True)
+def hear_all(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, rbuf, nr, s,
+             reached, nxt, t):
+    """:func:`hear` for the receivers ``rbuf[:nr]`` of one message."""
+    for i in range(nr):
+        hear(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, rbuf[i], s,
+             reached, nxt, t)
+
+
+@njit(cache=True, nogil=True)
+def team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, a, t, team):
+    """``VNS._team_distance`` for robot ``a`` at ``t``: fills ``team`` with G(v), the distance
+    from v to the nearest teammate's announced goal (∞ while none is known) plus that
+    intention's slack ``max(speed·age − announced edge, 0)`` (only with intention expiry:
+    ``deliv``/``sarc`` hold each slot's delivery time and announced arc), and returns
+    ``_stale``: the largest slack above one second's travel. The minimum over the goals
+    is exact, so their order does not matter."""
+    n = team.shape[0]
+    for v in range(n):
+        team[v] = np.inf
+    late = 0.0
+    for s in range(intent.shape[1]):
+        g = intent[a, s]
+        if g < 0 or s == a:
+            continue
+        slack = 0.0
+        if has_ttl:
+            d = deliv[a, s]
+            if d != np.inf:
+                q = sarc[a, s]
+                x = speed * (t - d) - (lengths[q] if q >= 0 else 0.0)
+                slack = 0.0 if x < 0.0 else x  # Python's max(x, 0.0)
+        if slack > late:
+            late = slack
+        if slack > 0.0:
+            for v in range(n):
+                y = dmat[g, v] + slack
+                if y < team[v]:
+                    team[v] = y
+        else:  # rows + 0.0: the same numbers
+            for v in range(n):
+                y = dmat[g, v]
+                if y < team[v]:
+                    team[v] = y
+    return late > speed
+
+
+@njit(cache=True, nogil=True)
+def _neighbour_rule(last, cnt, a, c, t, inv_imax, k, penalty, indptr, indices, dmat, neurons, team,
+                    always_subtract):
+    """MNS's neighbour rule with the VNS utilities: ``VNS._neighbour_step`` (the penalty
+    always subtracted) or ``NeuralStrategy._local_step`` (only for announced neighbours)."""
+    best = -1
+    best_u = 0.0
+    for p in range(indptr[c], indptr[c + 1]):
+        w = indices[p]
+        u = unit(neurons, (t - last[a, w]) * inv_imax, dmat[c, w] * k, _near(team[w], k))
+        kk = cnt[a, w]
+        if always_subtract:
+            u = u - penalty * kk
+        elif kk:
+            u -= penalty * kk
+        if best < 0 or u > best_u:
+            best, best_u = w, u
+    return best
+
+
+@njit(cache=True, nogil=True)
+def cell_step(last, cnt, a, c, t, inv_imax, k, penalty, slack, stale, indptr, indices, nbdist, dmat,
+              neurons, team):
+    """``VNS._cell_step``: the best vertex of the robot's slack Voronoi cell
+    ``D(c,v) ≤ slack·G(v)``, v ≠ c, by the network over the cell (idleness normalised by
+    the cell's largest), then the neighbour minimising ``D(c,w) + D(w,T)``; the neighbour
+    rule while the team is stale or the cell holds nothing but c."""
+    n = team.shape[0]
+    top = 0.0
+    found = False
+    if not stale:
+        for v in range(n):
+            if v != c and dmat[c, v] <= slack * team[v]:
+                x = t - last[a, v]
+                if not found or x > top:
+                    top = x
+                found = True
+    if not found:
+        return _neighbour_rule(last, cnt, a, c, t, inv_imax, k, penalty, indptr, indices, dmat, neurons,
+                               team, True)
+    scale = 1.0 / top if top > 0 else 1.0
+    target = -1
+    best_u = 0.0
+    for v in range(n):
+        if v != c and dmat[c, v] <= slack * team[v]:
+            x = t - last[a, v]
+            if top > 0:
+                x *= scale
+            u = unit(neurons, x, dmat[c, v] * k, _near(team[v], k))
+            if target < 0 or u > best_u:
+                target, best_u = v, u
+    lo, hi = indptr[c], indptr[c + 1]
+    best = lo
+    best_c = 0.0
+    for p in range(lo, hi):
+        cost = nbdist[p] + dmat[target, indices[p]]
+        if p == lo or cost < best_c:
+            best, best_c = p, cost
+    return indices[best]
+
+
+@njit(cache=True, nogil=True)
+def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, c, t, inv_imax, inv_delta, penalty, slack,
+           speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
+    """Robot ``a``'s next vertex at ``c``: ``_long_range_step`` when ``go_long`` (a lone robot,
+    or ``long_range="no_intentions"`` with nobody heard), else ``VNS._local_step``."""
+    stale = team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, a, t, team)
+    if not go_long:
+        nobody = True
+        for i in range(intent.shape[1]):
+            if i != a and intent[a, i] >= 0:
+                nobody = False
+                break
+        if nobody:  # NeuralStrategy._local_step with VNS.neighbour_utilities
+            return _neighbour_rule(last, cnt, a, c, t, inv_imax, inv_delta, penalty, indptr, indices, dmat,
+                                   neurons, team, False)
+    return cell_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, slack, stale, indptr, indices,
+                     nbdist, dmat, neurons, team)

@@ -1,7 +1,7 @@
 """VNS (:mod:`mrpatrol.strategies.vns`) for the compiled kernel, operation for operation.
 
 * :func:`hear` — ``VNS.read_inbox``: per receiver and sender the last heard intention
-  ``(reached, next, delivery time)``, and the path gap inference ``VNS._infer_path``
+  ``(reached, next, delivery time)``, and the path gap inference (:func:`_infer_path`)
   along ``paths.path`` (the dense predecessor matrix, transposed: ``nh[u, target]`` is the
   vertex after ``u`` towards ``target``, the same ties). It runs when a message is
   delivered, before the intention is applied (:func:`.decide.apply_intent`): both only
@@ -22,6 +22,11 @@
 
 Dense graphs only (the distance and predecessor matrices); the kernel's belief keeps no
 recency lists for VNS, whose inference sets last visits in the past.
+
+The kernel's entry points (:func:`decide`, :func:`hear`, :func:`hear_all`) and
+:func:`_infer_path` are compiled without numba's reference counting (``_nrt=False``: they
+allocate nothing): with it, every array argument of every call and inlined helper cost an
+atomic increment and decrement, a third of a 6 h · 12-robot DIAG_floor1 run.
 """
 
 from __future__ import annotations
@@ -47,7 +52,7 @@ def _y(neurons, i, x1, x2, x3):
     return z if z > 0 else neurons[i, 3] * z
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def unit(neurons, x1, x2, x3):
     """One vertex's utility, summed over the neurons as numpy's pairwise sum does (the
     reduction starts from 0.0; below 8 terms a plain loop, else eight running sums over
@@ -92,46 +97,59 @@ def _near(team_v, k):
     return x if (x > 0.0 or x != x) else 0.0
 
 
-@njit(cache=True, nogil=True)
-def hear(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, s, reached, nxt,
-         t):
-    """``VNS.read_inbox`` for robot ``r`` hearing ``intent(reached, nxt)`` from ``s`` at ``t``:
-    record it as the sender's last heard intention and, when it does not start where the
-    previous one ended (messages lost in between), ``VNS._infer_path``: the sender went
-    from the old ``next`` g0 to ``reached`` along ``paths.path``, each vertex visited at the
-    earliest time consistent with the old message, only while that is before ``t``."""
-    r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
-    hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
-    if r0 < 0 or g0 == reached:
-        return
+@njit(cache=True, nogil=True, _nrt=False)
+def _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0, r1, t1):
+    """``VNS._infer_path``: robot ``r`` last heard ``intent(r0, g0)`` at ``t0`` from a sender
+    whose new message, at ``t1``, starts at ``r1 != g0``; it assumes the sender went from g0
+    to r1 along ``paths.path``, each vertex visited at the earliest time consistent with the
+    old message, while that is before ``t1``."""
     arc = _arc(r0, g0, indptr, indices)
     at = t0 + (lengths[arc] if arc >= 0 else dmat[r0, g0]) / speed
-    if not at < t:
+    if not at < t1:
         return
     D.visit(last, amin, link, lru, r, g0, at)
     u = g0
     while True:
-        v = nh[u, reached]
-        if v == reached:
+        v = nh[u, r1]
+        if v == r1:
             return
         arc = _arc(u, v, indptr, indices)
         at += (lengths[arc] if arc >= 0 else 0.0) / speed
-        if not at < t:
+        if not at < t1:
             return
         D.visit(last, amin, link, lru, r, v, at)
         u = v
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
+def hear(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, s, reached, nxt,
+         t):
+    """``VNS.read_inbox`` for robot ``r`` hearing ``intent(reached, nxt)`` from ``s`` at ``t``:
+    record it as the sender's last heard intention and, when it does not start where the
+    previous one ended (messages lost in between), infer the path in between."""
+    r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
+    hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
+    if r0 >= 0 and g0 != reached:
+        _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0, reached,
+                    t)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
 def hear_all(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, rbuf, nr, s,
              reached, nxt, t):
-    """:func:`hear` for the receivers ``rbuf[:nr]`` of one message."""
+    """:func:`hear` for the receivers ``rbuf[:nr]`` of one message. The body repeats
+    ``hear``'s on purpose: an (inlined) call per receiver costs a reference-count update
+    per array argument, which made the 6 h · 12-robot DIAG_floor1 run twice as slow."""
     for i in range(nr):
-        hear(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, rbuf[i], s,
-             reached, nxt, t)
+        r = rbuf[i]
+        r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
+        hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
+        if r0 >= 0 and g0 != reached:
+            _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0,
+                        reached, t)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, a, t, team):
     """``VNS._team_distance`` for robot ``a`` at ``t``: fills ``team`` with G(v), the distance
     from v to the nearest teammate's announced goal (∞ while none is known) plus that
@@ -169,7 +187,7 @@ def team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, a, t, team
     return late > speed
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _neighbour_rule(last, cnt, a, c, t, inv_imax, k, penalty, indptr, indices, dmat, neurons, team,
                     always_subtract):
     """MNS's neighbour rule with the VNS utilities: ``VNS._neighbour_step`` (the penalty
@@ -189,7 +207,7 @@ def _neighbour_rule(last, cnt, a, c, t, inv_imax, k, penalty, indptr, indices, d
     return best
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def cell_step(last, cnt, a, c, t, inv_imax, k, penalty, slack, stale, indptr, indices, nbdist, dmat,
               neurons, team):
     """``VNS._cell_step``: the best vertex of the robot's slack Voronoi cell
@@ -230,7 +248,7 @@ def cell_step(last, cnt, a, c, t, inv_imax, k, penalty, slack, stale, indptr, in
     return indices[best]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, c, t, inv_imax, inv_delta, penalty, slack,
            speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
     """Robot ``a``'s next vertex at ``c``: ``_long_range_step`` when ``go_long`` (a lone robot,

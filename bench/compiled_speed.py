@@ -5,11 +5,11 @@
    (dense graph), then a graph above the dense-matrix limit (bounded searches) — and
    prints the seconds each first call took (compilation, once per install).
 2. Warm cache, fresh process: the 6 h · 12-robot DIAG_floor1 run (start set
-   DIAG_floor1_12_0, published weights) of MNS, SUNS and CBLS *including* the 1 s idleness
-   matrix: the process's import of mrpatrol and of the compiled path (numba), its first
-   run (loading the cached machine code) and the median of later runs in the same
-   process; wall and CPU seconds. Goals: MNS ≤ 0.07 s, SUNS ≤ 0.15 s. The Python engine's
-   time in the same process is printed for comparison.
+   DIAG_floor1_12_0, published weights; VNS with its packaged ones) of MNS, SUNS, CBLS and
+   VNS *including* the 1 s idleness matrix: the process's import of mrpatrol and of the
+   compiled path (numba), its first run (loading the cached machine code) and the median
+   of later runs in the same process; wall and CPU seconds. Goals: MNS ≤ 0.07 s, SUNS ≤
+   0.15 s. The Python engine's time in the same process is printed for comparison.
 3. paper-main through the sweep runner (local process pool, engine auto: every strategy of
    it compiled — SEBS, CBLS, SUNS, MNS, and DTAP on its own loop), into a
    temporary directory: wall time, and the sum of per-run seconds by strategy.
@@ -21,6 +21,7 @@
 
 Usage: python bench/compiled_speed.py [--shared ../shared] [--repeats 5] [--skip-sweep]
        [--sweep-strategies sebs,suns,mns] [--workers N] [--skip-python]
+       [--diag-strategies mns,suns,cbls,vns] [--skip-first-call] [--skip-big]
 """
 
 from __future__ import annotations
@@ -164,6 +165,9 @@ def main() -> None:
     ap.add_argument("--sweep-strategies", default=None, help="subset of paper-main, e.g. sebs,suns,mns")
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--skip-python", action="store_true", help="no Python-engine run of the 10k case")
+    ap.add_argument("--diag-strategies", default="mns,suns,cbls,vns", help="strategies of part 2")
+    ap.add_argument("--skip-first-call", action="store_true", help="leave out part 1 (a cold compile)")
+    ap.add_argument("--skip-big", action="store_true", help="leave out part 4 (10,000 vertices)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--strategy", default="mns", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -174,18 +178,19 @@ def main() -> None:
     print(f"compiled fast path · {os.cpu_count()} cores · load {load[0]:.1f}/{load[1]:.1f}/{load[2]:.1f} "
           f"(1/5/15 min) · Python {sys.version.split()[0]}")
 
-    with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
-        r = _measure(args, "first-call", env={**os.environ, "NUMBA_CACHE_DIR": cold})
-    print("\n1. first call, empty cache (compilation, once per install)")
-    print(f"   import {r['import_wall']:.2f} s; event loop + idleness matrix {r['dense_wall']:.1f} s wall "
-          f"({r['dense_cpu']:.1f} s CPU); bounded searches (large graphs) {r['sparse_wall']:.1f} s wall "
-          f"({r['sparse_cpu']:.1f} s CPU)")
+    if not args.skip_first_call:
+        with tempfile.TemporaryDirectory(prefix="numba-cold-") as cold:
+            r = _measure(args, "first-call", env={**os.environ, "NUMBA_CACHE_DIR": cold})
+        print("\n1. first call, empty cache (compilation, once per install)")
+        print(f"   import {r['import_wall']:.2f} s; event loop + idleness matrix "
+              f"{r['dense_wall']:.1f} s wall ({r['dense_cpu']:.1f} s CPU); bounded searches (large graphs) "
+              f"{r['sparse_wall']:.1f} s wall ({r['sparse_cpu']:.1f} s CPU)")
     _measure(args, "first-call")  # make sure the default cache is warm
 
     print("\n2. 6 h · 12 robots · DIAG_floor1, incl. the idleness matrix; fresh process, warm cache")
     print(f"   {'':<5}{'import s':>9}{'1st run s':>10}{'later s':>9}{'later CPU s':>12}{'python s':>9}"
           f"{'speed-up':>9}{'goal':>7}")
-    for strategy in ("mns", "suns", "cbls"):
+    for strategy in args.diag_strategies.split(","):
         r = _measure(args, "diag", "--strategy", strategy)
         goal = GOALS.get(strategy)
         ok = "-" if goal is None else "ok" if r["later_wall"] <= goal else "MISSED"
@@ -197,6 +202,8 @@ def main() -> None:
     if not args.skip_sweep:
         _sweep(args)
 
+    if args.skip_big:
+        return
     r = _measure(args, "big", *(["--skip-python"] if args.skip_python else []))
     print("\n4. 10,000 vertices · 100 robots · 1 h · MNS (fresh process, warm cache; goal ≤ 1 s)")
     py = "" if args.skip_python else f"; python {r['python_wall']:.2f} s wall"

@@ -209,6 +209,21 @@ def test_auto_runs_vns_compiled(monkeypatch: pytest.MonkeyPatch) -> None:
     assert_same_trace(py.trace, auto.trace, "vns auto vs python")
 
 
+def _vns_golden() -> list[str]:
+    from tests.test_engine_golden import GOLDEN
+
+    return sorted(k for k in GOLDEN if k.startswith("vns/"))
+
+
+@pytest.mark.parametrize("key", _vns_golden())
+def test_compiled_vns_gives_the_golden_digests(key: str) -> None:
+    """The Python engine's pinned VNS traces (tests/test_engine_golden.py) come out of the
+    compiled engine too (settings with speed noise must name why they fall back)."""
+    from tests.test_compiled_engine import test_compiled_gives_the_golden_digests
+
+    test_compiled_gives_the_golden_digests(key)
+
+
 @pytest.mark.parametrize(("graph", "fields", "reason"), [
     (lambda: generators.grid(50, 50, 2.0), {}, "dense-matrix limit"),
     (lambda: generators.grid(3, 3, 5.0), {"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]},

@@ -150,13 +150,14 @@ def hear_all(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dm
 
 
 @njit(cache=True, nogil=True, inline="always")
-def team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, a, t, team):
+def team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team):
     """``VNS._team_distance`` for robot ``a`` at ``t``: fills ``team`` with G(v), the distance
     from v to the nearest teammate's announced goal (∞ while none is known) plus that
     intention's slack ``max(speed·age − announced edge, 0)`` (only with intention expiry:
     ``deliv``/``sarc`` hold each slot's delivery time and announced arc), and returns
     ``_stale``: the largest slack above one second's travel. The minimum over the goals
-    is exact, so their order does not matter."""
+    is exact, so their order does not matter. ``inv_delta``: the robot's ``1/δ``
+    (``VNS.inv_delta``), for rules that scale with δ."""
     n = team.shape[0]
     for v in range(n):
         team[v] = np.inf
@@ -253,7 +254,7 @@ def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, c, t, inv_imax, 
            speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
     """Robot ``a``'s next vertex at ``c``: ``_long_range_step`` when ``go_long`` (a lone robot,
     or ``long_range="no_intentions"`` with nobody heard), else ``VNS._local_step``."""
-    stale = team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, a, t, team)
+    stale = team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team)
     if not go_long:
         nobody = True
         for i in range(intent.shape[1]):

@@ -23,10 +23,11 @@
 Dense graphs only (the distance and predecessor matrices); the kernel's belief keeps no
 recency lists for VNS, whose inference sets last visits in the past.
 
-The kernel's entry points (:func:`decide`, :func:`hear`, :func:`hear_all`) and
-:func:`_infer_path` are compiled without numba's reference counting (``_nrt=False``: they
-allocate nothing): with it, every array argument of every call and inlined helper cost an
-atomic increment and decrement, a third of a 6 h · 12-robot DIAG_floor1 run.
+The kernel's entry points (:func:`decide`, :func:`hear`, :func:`hear_all`),
+:func:`_infer_path` and :func:`_unit_pairwise` are compiled without numba's reference
+counting (``_nrt=False``: they allocate nothing): with it, every array argument of every
+call and inlined helper cost an atomic increment and decrement, a third of a 6 h ·
+12-robot DIAG_floor1 run.
 """
 
 from __future__ import annotations
@@ -54,15 +55,23 @@ def _y(neurons, i, x1, x2, x3):
 
 @njit(cache=True, nogil=True, inline="always")
 def unit(neurons, x1, x2, x3):
-    """One vertex's utility, summed over the neurons as numpy's pairwise sum does (the
-    reduction starts from 0.0; below 8 terms a plain loop, else eight running sums over
-    blocks of 8, combined as ((r0+r1)+(r2+r3))+((r4+r5)+(r6+r7)), then the rest)."""
+    """One vertex's utility, summed over the neurons as ``ndarray.sum(axis=1)`` does: a plain
+    loop from 0.0 below 8 neurons, else numpy's pairwise sum (:func:`_unit_pairwise`, a
+    call: inlining its body at every use tripled this module's compile time)."""
     k = neurons.shape[0]
-    if k < 8:
-        acc = 0.0
-        for i in range(k):
-            acc += _y(neurons, i, x1, x2, x3)
-        return acc
+    if k >= 8:
+        return _unit_pairwise(neurons, x1, x2, x3)
+    acc = 0.0
+    for i in range(k):
+        acc += _y(neurons, i, x1, x2, x3)
+    return acc
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _unit_pairwise(neurons, x1, x2, x3):
+    """numpy's pairwise sum of 8 to 128 terms, from 0.0: eight running sums over blocks of
+    8, combined as ((r0+r1)+(r2+r3))+((r4+r5)+(r6+r7)), then the rest one by one."""
+    k = neurons.shape[0]
     r0 = _y(neurons, 0, x1, x2, x3)
     r1 = _y(neurons, 1, x1, x2, x3)
     r2 = _y(neurons, 2, x1, x2, x3)

@@ -87,8 +87,14 @@ class A2CConfig(BaseModel):
     graphs_per_batch: int = Field(1, ge=1)
     #: how the SUNs' forward and backward passes run: "torch" (what the shipped weights were
     #: trained with) or "compiled" (numba, :mod:`mrpatrol.learn.compiled_sun`: the same
-    #: function, several times faster, equal to torch's to float rounding)
-    sun_kernel: Literal["torch", "compiled"] = "torch"
+    #: function, several times faster, equal to torch's to float rounding) or "fused" (the
+    #: whole rollout and update in numba, :mod:`mrpatrol.learn.fused`: actor and critic in one
+    #: sweep, actions sampled in numba from a numpy generator — the same distribution, other
+    #: draws — float32; needs the compiled env and a SUN actor; the fastest)
+    sun_kernel: Literal["torch", "compiled", "fused"] = "torch"
+    #: numba threads of ``sun_kernel="fused"`` (at most the machine's; results depend on the
+    #: count only through float rounding); the other kernels use one thread
+    threads: int = Field(1, ge=1)
 
 
 @dataclass
@@ -253,14 +259,27 @@ class A2C:
         env = batched_patrol(graphs[0] if single else graphs, cfg.n_envs, steps[0] if single else steps,
                              seeds[0] if single else seeds, engine=self.engine,
                              distance_norm=cfg.distance_norm, reward=cfg.reward)
+        if cfg.sun_kernel == "fused":
+            from mrpatrol.learn.fused import FusedUpdater, numba_threads
+
+            fused = FusedUpdater(self, env, graphs, _derived(self.seed, ks[0], _TORCH))
+            with numba_threads(cfg.threads):
+                self._run_updates(ks, n, env, lambda o: fused.update(o), log)
+            return
         batch = GraphBatch(graphs, cfg.n_envs, cfg.action_set, compiled=cfg.sun_kernel == "compiled")
         gen = torch.Generator().manual_seed(_derived(self.seed, ks[0], _TORCH))
+        self._run_updates(ks, n, env, lambda o: self._update(env, batch, o, gen), log)
+
+    def _run_updates(self, ks: list[int], n: int, env: Any,
+                     update: Callable[[np.ndarray], tuple[np.ndarray, dict[str, float]]], log) -> None:
+        """``updates_per_graph`` calls of ``update`` from the env's first observations, logged."""
+        cfg = self.config
         obs = env.reset()
         t_graph = time.perf_counter()
         steps_at_start = env.n_env_steps
         stats: dict[str, float] = {}
         for _u in range(cfg.updates_per_graph):
-            obs, stats = self._update(env, batch, obs, gen)
+            obs, stats = update(obs)
             self.updates += 1
             if self.updates % cfg.log_every == 0 or _u == cfg.updates_per_graph - 1:
                 done = env.finished_returns

@@ -22,7 +22,8 @@ from mrpatrol.models.torch_modules import TorchSUN
 
 class PackedGraphs:
     """The graphs' CSR rows concatenated: (vertex count, first row) per graph, senders,
-    edge features ``length / mean edge length`` (rounded to float32, as torch sees them)."""
+    edge features ``length / mean edge length`` (rounded to float32, as torch sees them),
+    and each edge's receiver."""
 
     def __init__(self, graphs: Sequence[PatrolGraph]) -> None:
         self.g_n = np.array([g.n_vertices for g in graphs], np.int64)
@@ -32,7 +33,12 @@ class PackedGraphs:
                                               for g, s in zip(graphs, starts, strict=True)]).astype(np.int64)
         self.cols = np.concatenate([np.asarray(g.indices) for g in graphs]).astype(np.int64)
         feat = [(g.lengths / g.mean_edge_length).astype(np.float32) for g in graphs]
-        self.efeat = np.concatenate(feat).astype(np.float64)
+        #: float32 edge features (the fused kernels' type)
+        self.efeat32 = np.ascontiguousarray(np.concatenate(feat), np.float32)
+        self.efeat = self.efeat32.astype(np.float64)
+        #: each edge's receiver, local to its graph
+        self.rows = np.concatenate([np.repeat(np.arange(g.n_vertices), np.diff(g.indptr))
+                                    for g in graphs]).astype(np.int64)
 
     def arrays(self) -> tuple[np.ndarray, ...]:
         return self.g_n, self.g_vo, self.indptr, self.cols, self.efeat

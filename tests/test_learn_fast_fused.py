@@ -20,7 +20,7 @@ from mrpatrol.errors import ConfigError  # noqa: E402
 from mrpatrol.graph.spec import resolve_map  # noqa: E402
 from mrpatrol.learn.a2c import A2C, A2CConfig, evaluate_policy  # noqa: E402
 from mrpatrol.learn.compiled_sun import PackedGraphs  # noqa: E402
-from mrpatrol.learn.fused import all_actions, sun_params  # noqa: E402
+from mrpatrol.learn.fused import all_actions, max_edges, sun_params  # noqa: E402
 from mrpatrol.learn.graph_batch import GraphBatch  # noqa: E402
 from mrpatrol.models.torch_modules import TorchSUN  # noqa: E402
 from mrpatrol.sim.compiled.sun_fused import policy_step, update_grads, values  # noqa: E402
@@ -62,6 +62,12 @@ def torch_logits(batch, actor, x, cur):
     return A2C._mask(logits, cur, batch.masks)
 
 
+def keep_buffers(graphs, x):
+    """The per-state buffers policy_step keeps the actor's forward in."""
+    return (np.empty((len(x), max_edges(PackedGraphs(graphs))), np.float32),
+            np.empty((len(x), 4, x.shape[1]), np.float32))
+
+
 def kernel_args(graphs, actor, critic):
     p = PackedGraphs(graphs)
     return (p.g_n, p.g_vo, p.indptr, p.rows, p.cols, p.efeat32, *sun_params(actor), *sun_params(critic),
@@ -89,7 +95,7 @@ def test_policy_step_values_and_samples_follow_torch(seeds, n_envs, seed, hidden
     g_idx = np.repeat(np.arange(len(graphs)), n_envs)
     for u in np.random.default_rng(seed).random((20, e)):
         act, val, arg = np.empty(e, np.int64), np.empty(e, np.float32), np.empty(e, np.int64)
-        policy_step(x, g_idx, cur, flags, u, *args, threads, act, val, arg)
+        policy_step(x, g_idx, cur, flags, u, *args, threads, act, val, arg, *keep_buffers(graphs, x))
         assert np.allclose(val, want_v, rtol=1e-5, atol=1e-6), \
             f"values differ by {np.abs(val - want_v).max()}"
         assert np.allclose(util[np.arange(e), arg], val, rtol=1e-5, atol=1e-6), "value is not at its vertex"
@@ -131,8 +137,12 @@ def test_update_gradients_equal_torch_autograd(seeds, n_envs, seed, hidden, acti
     loss.backward()
     dvalue = value_coef * 2.0 * (value.detach().double().numpy() - target) / e
     args = kernel_args(graphs, actor, critic)
-    ga, gc, stats = update_grads(x, np.repeat(np.arange(len(graphs)), n_envs), ids.astype(np.int64), cur,
-                                 acts, all_actions(action_set, len(graphs), n_envs), adv, dvalue,
+    g_idx = np.repeat(np.arange(len(graphs)), n_envs)
+    flags = all_actions(action_set, len(graphs), n_envs)
+    keep = keep_buffers(graphs, x)
+    policy_step(x, g_idx, cur, flags, rng.random(e), *args, threads, np.empty(e, np.int64),
+                np.empty(e, np.float32), np.empty(e, np.int64), *keep)
+    ga, gc, stats = update_grads(x, *keep, g_idx, ids.astype(np.int64), cur, acts, flags, adv, dvalue,
                                  arg.astype(np.int64), ent_coef, *args, threads)
     assert np.isclose(-stats[0] / e, -(logp.detach().double().numpy() * adv).mean(), rtol=1e-4, atol=1e-5), \
         "policy loss differs"
@@ -154,9 +164,10 @@ def test_sampler_distribution_matches_the_softmax():
     draws = 20000
     counts = np.zeros(len(p))
     act, val, arg = np.empty(1, np.int64), np.empty(1, np.float32), np.empty(1, np.int64)
+    keep = keep_buffers(graphs, x)
     for u in rng.random(draws):
         policy_step(x, np.zeros(1, np.int64), cur, np.ones(1, np.bool_), np.array([u]), *args, 1,
-                    act, val, arg)
+                    act, val, arg, *keep)
         counts[act[0]] += 1
     expected = p * draws
     keep = expected >= 5

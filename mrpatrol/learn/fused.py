@@ -71,6 +71,12 @@ def set_grads(net: TorchSUN, flat: np.ndarray) -> None:
         at += k
 
 
+def max_edges(packed: PackedGraphs) -> int:
+    """The most directed edges of one graph of ``packed`` (the width of per-edge buffers)."""
+    ip = packed.indptr
+    return max(1, max(int(ip[vo + n] - ip[vo]) for n, vo in zip(packed.g_n, packed.g_vo, strict=True)))
+
+
 def all_actions(action_set: str, n_graphs: int, n_envs: int) -> np.ndarray:
     """Per episode (graph-major): does the softmax range over every vertex (else over the
     current vertex's neighbours)? As :func:`mrpatrol.learn.graph_batch.action_masks`."""
@@ -114,6 +120,10 @@ class FusedUpdater:
         self.buf_vert = np.empty((t_len, e), np.int64)
         self.buf_val = np.empty((t_len, e), np.float32)
         self.buf_arg = np.empty((t_len, e), np.int64)
+        me = max_edges(self.packed)
+        #: the actor's forward of every rollout state (per edge; per vertex 4 values)
+        self.buf_m = np.empty((t_len, e, me), np.float32)
+        self.buf_keep = np.empty((t_len, e, 4, env.n_max), np.float32)
         graphs_tau = np.array([g.mean_edge_length for g in graphs])[self.env_graph] / env.speed
         self.tau = graphs_tau
 
@@ -142,7 +152,8 @@ class FusedUpdater:
             self.buf_obs[t] = obs
             self.buf_vert[t] = env.vertices
             policy_step(obs, self.env_graph, env.vertices, self.all_actions, uniform[t], *self.graph_arrays,
-                        *ap, *cp, self.slope, self.threads, self.buf_act[t], self.buf_val[t], self.buf_arg[t])
+                        *ap, *cp, self.slope, self.threads, self.buf_act[t], self.buf_val[t], self.buf_arg[t],
+                        self.buf_m[t], self.buf_keep[t])
             obs, rew, dt, trunc, final = env.step(self.buf_act[t])
             buf_rew[t], buf_trunc[t] = rew, trunc
             buf_disc[t] = cfg.gamma ** (dt / self.tau) if by_time else cfg.gamma
@@ -174,7 +185,8 @@ class FusedUpdater:
             adv = (adv - adv.mean()) / (adv.std(ddof=1) + 1e-8)
         diff = value.astype(np.float64) - target
         dvalue = cfg.value_coef * 2.0 * diff / n_b
-        ga, gc, st = update_grads(self.buf_obs.reshape(n_b, env.n_max, 2), self.state_graph, self.state_env,
+        ga, gc, st = update_grads(self.buf_obs.reshape(n_b, env.n_max, 2), self.buf_m.reshape(n_b, -1),
+                                  self.buf_keep.reshape(n_b, 4, env.n_max), self.state_graph, self.state_env,
                                   self.buf_vert.reshape(-1), self.buf_act.reshape(-1), self.all_actions,
                                   adv, dvalue, self.buf_arg.reshape(-1), float(cfg.entropy_coef),
                                   *self.graph_arrays, *ap, *cp, self.slope, self.threads)

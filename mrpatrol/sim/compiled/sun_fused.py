@@ -18,7 +18,8 @@ instead of storing them. Per-state gradient sums are float32, added to float64 t
   action set (all the graph's vertices, or the current vertex's neighbours) sampled by
   inverse CDF with the given uniform numbers;
 * :func:`values` — the critic's values (bootstraps);
-* :func:`update_grads` — for a rollout's states: the actor's masked log-softmax, the A2C loss's
+* :func:`update_grads` — for a rollout's states (with the actor's forward kept by
+  :func:`policy_step`): the actor's masked log-softmax, the A2C loss's
   gradient with respect to the actor's utilities (policy term with the given advantages,
   entropy bonus) and the actor's parameter gradients, and the critic's gradients from the
   value-loss gradient at each state's max-pooled vertex; returns the loss statistics.
@@ -49,16 +50,20 @@ def _dk(z, s):
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _gather(x, b, lo, ne, cols, xs0, xs1):
-    """Senders' inputs of the state's edges ``lo .. lo + ne``, contiguous."""
+def _gather(x, b, n, lo, ne, cols, x0, x1, xs0, xs1):
+    """State b's inputs as contiguous columns ``x0, x1`` (n vertices), and its edges'
+    (``lo .. lo + ne``) senders' inputs ``xs0, xs1``."""
+    for i in range(n):
+        x0[i] = x[b, i, 0]
+        x1[i] = x[b, i, 1]
     for q in range(ne):
         j = cols[lo + q]
-        xs0[q] = x[b, j, 0]
-        xs1[q] = x[b, j, 1]
+        xs0[q] = x0[j]
+        xs1[q] = x1[j]
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _forward(x, b, n, lo, ne, indptr_g, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, s, m, s1, agg, pu, u):
+def _forward(x0, x1, n, lo, ne, indptr_g, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, s, m, s1, agg, pu, u):
     """One network on state b (senders gathered): per edge the message pre-activation ``m``,
     per vertex f1's output pre-activation ``s1``, the message sum ``agg``, the output
     pre-activation ``pu`` and the utility ``u``."""
@@ -79,7 +84,7 @@ def _forward(x, b, n, lo, ne, indptr_g, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, 
     for k in range(h1n):
         a0, a1, o = w1h[k, 0], w1h[k, 1], w1o[k]
         for i in range(n):
-            s1[i] += o * _lk(a0 * x[b, i, 0] + a1 * x[b, i, 1], s)
+            s1[i] += o * _lk(a0 * x0[i] + a1 * x1[i], s)
     c0, c1 = c[0], c[1]
     for i in range(n):
         p = c0 * _lk(s1[i], s) + c1 * agg[i]
@@ -88,7 +93,7 @@ def _forward(x, b, n, lo, ne, indptr_g, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, 
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _backward(x, b, n, lo, ne, indptr_g, rows, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, s,
+def _backward(x0, x1, n, lo, ne, indptr_g, rows, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, s,
               m, s1, agg, pu, gu, gp, gm, acc, off):
     """Add the parameter gradients of ``Σ_i gu_i · u_i`` on state b (after :func:`_forward`
     of the same network) to ``acc[off:]`` (layout w1h, w1o, w2h, w2o, c, row-major)."""
@@ -109,12 +114,11 @@ def _backward(x, b, n, lo, ne, indptr_g, rows, efeat, xs0, xs1, w1h, w1o, w2h, w
         t0 = _F(0.0)
         t1 = _F(0.0)
         for i in range(n):
-            x0, x1 = x[b, i, 0], x[b, i, 1]
-            z = a0 * x0 + a1 * x1
+            z = a0 * x0[i] + a1 * x1[i]
             t_o += gp[i] * _lk(z, s)
             gk = gp[i] * o * _dk(z, s)
-            t0 += gk * x0
-            t1 += gk * x1
+            t0 += gk * x0[i]
+            t1 += gk * x1[i]
         acc[off + 2 * k] += t0
         acc[off + 2 * k + 1] += t1
         acc[off + 2 * h1n + k] += t_o
@@ -205,17 +209,21 @@ def _max_edges(g_n, g_vo, indptr):
 
 @njit(cache=True, parallel=True, fastmath=True)
 def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, rows, cols, efeat,
-                a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, threads, act, value, arg):
+                a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, threads, act, value, arg, keep_m, keep_v):
     """Every episode's action (sampled), its state's value and the value's vertex (see the
     module notes). ``all_actions[e]``: the softmax ranges over all the graph's vertices
-    (else over the current vertex ``cur[e]``'s neighbours); ``uniform[e]`` in [0, 1)."""
+    (else over the current vertex ``cur[e]``'s neighbours); ``uniform[e]`` in [0, 1).
+    The actor's forward is kept for :func:`update_grads`: per edge ``keep_m[e]``, per vertex
+    ``keep_v[e]`` = (f1's output pre-activation, message sum, output pre-activation, utility)."""
     n_e, n_max = obs.shape[0], obs.shape[1]
     me = _max_edges(g_n, g_vo, indptr)
     nt = max(1, min(threads, n_e))
     for t in prange(nt):
         xs0, xs1, m = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
         s1, agg, pu = np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F)
-        u, uc = np.empty(n_max, _F), np.empty(n_max, _F)
+        x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
+        uc = np.empty(n_max, _F)
+        cdf = np.empty(n_max)
         e_lo, e_hi = _chunk(t, nt, n_e)
         for e in range(e_lo, e_hi):
             g = env_graph[e]
@@ -223,38 +231,38 @@ def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, ro
             lo = indptr[vo]
             ne = indptr[vo + n] - lo
             ip = indptr[vo:vo + n + 1]
-            _gather(obs, e, lo, ne, cols, xs0, xs1)
-            _forward(obs, e, n, lo, ne, ip, efeat, xs0, xs1, c1h, c1o, c2h, c2o, cc, s, m, s1, agg, pu, uc)
+            _gather(obs, e, n, lo, ne, cols, x0, x1, xs0, xs1)
+            _forward(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, c1h, c1o, c2h, c2o, cc, s, m, s1, agg, pu, uc)
             best = 0
             for i in range(1, n):
                 if uc[i] > uc[best]:
                     best = i
             value[e] = uc[best]
             arg[e] = best
-            _forward(obs, e, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s, m, s1, agg, pu, u)
+            u = keep_v[e, 3]
+            _forward(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s, keep_m[e], keep_v[e, 0],
+                     keep_v[e, 1], keep_v[e, 2], u)
             c = cur[e]
-            if all_actions[e]:
+            every = all_actions[e]
+            if every:
                 k_lo, k_hi = 0, n
             else:
                 k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
             mx = -np.inf
             for k in range(k_lo, k_hi):
-                v = k if all_actions[e] else cols[k]
-                mx = max(mx, np.float64(u[v]))
+                mx = max(mx, np.float64(u[k if every else cols[k]]))
             tot = 0.0
             for k in range(k_lo, k_hi):
-                v = k if all_actions[e] else cols[k]
-                tot += np.exp(np.float64(u[v]) - mx)
+                w = np.exp(np.float64(u[k if every else cols[k]]) - mx)
+                cdf[k - k_lo] = tot + w
+                tot += w
             thr = uniform[e] * tot
-            cum = 0.0
             pick = k_hi - 1
             for k in range(k_lo, k_hi):
-                v = k if all_actions[e] else cols[k]
-                cum += np.exp(np.float64(u[v]) - mx)
-                if cum > thr:
+                if cdf[k - k_lo] > thr:
                     pick = k
                     break
-            act[e] = pick if all_actions[e] else cols[pick]
+            act[e] = pick if every else cols[pick]
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -266,14 +274,15 @@ def values(obs, state_graph, g_n, g_vo, indptr, cols, efeat, c1h, c1o, c2h, c2o,
     for t in prange(nt):
         xs0, xs1, m = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
         s1, agg, pu, u = np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F)
+        x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
         b_lo, b_hi = _chunk(t, nt, n_b)
         for b in range(b_lo, b_hi):
             g = state_graph[b]
             n, vo = g_n[g], g_vo[g]
             lo = indptr[vo]
             ne = indptr[vo + n] - lo
-            _gather(obs, b, lo, ne, cols, xs0, xs1)
-            _forward(obs, b, n, lo, ne, indptr[vo:vo + n + 1], efeat, xs0, xs1, c1h, c1o, c2h, c2o, cc, s,
+            _gather(obs, b, n, lo, ne, cols, x0, x1, xs0, xs1)
+            _forward(x0, x1, n, lo, ne, indptr[vo:vo + n + 1], efeat, xs0, xs1, c1h, c1o, c2h, c2o, cc, s,
                      m, s1, agg, pu, u)
             best = u[0]
             for i in range(1, n):
@@ -282,10 +291,12 @@ def values(obs, state_graph, g_n, g_vo, indptr, cols, efeat, c1h, c1o, c2h, c2o,
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def update_grads(x, state_graph, state_env, cur, acts, all_actions, adv, dvalue, arg, entropy_coef,
+def update_grads(x, keep_m, keep_v, state_graph, state_env, cur, acts, all_actions, adv, dvalue, arg,
+                 entropy_coef,
                  g_n, g_vo, indptr, rows, cols, efeat, a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s,
                  threads):
-    """Gradients of the A2C loss over states ``x`` (B, N_max, 2): the actor's (policy term
+    """Gradients of the A2C loss over states ``x`` (B, N_max, 2), whose actor forward
+    :func:`policy_step` kept in ``keep_m``, ``keep_v``: the actor's (policy term
     ``-mean(logp(a)·adv)``, entropy bonus ``-entropy_coef · mean entropy``) and the critic's
     (``dvalue[b]``: the loss's gradient with respect to state b's value, at vertex ``arg[b]``).
 
@@ -300,9 +311,10 @@ def update_grads(x, state_graph, state_env, cur, acts, all_actions, adv, dvalue,
     stats = np.zeros((nt, 2))
     inv_b = 1.0 / n_b
     for t in prange(nt):
-        xs0, xs1, m, gm = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
-        s1, agg, pu, u = np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F)
+        xs0, xs1, gm = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
+        x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
         gu, gp = np.empty(n_max, _F), np.empty(n_max, _F)
+        pr = np.empty(n_max)
         part = np.zeros(pa + pc, _F)
         b_lo, b_hi = _chunk(t, nt, n_b)
         for b in range(b_lo, b_hi):
@@ -312,8 +324,8 @@ def update_grads(x, state_graph, state_env, cur, acts, all_actions, adv, dvalue,
             lo = indptr[vo]
             ne = indptr[vo + n] - lo
             ip = indptr[vo:vo + n + 1]
-            _gather(x, b, lo, ne, cols, xs0, xs1)
-            _forward(x, b, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s, m, s1, agg, pu, u)
+            _gather(x, b, n, lo, ne, cols, x0, x1, xs0, xs1)
+            m, s1, agg, pu, u = keep_m[b], keep_v[b, 0], keep_v[b, 1], keep_v[b, 2], keep_v[b, 3]
             every = all_actions[e_]
             c = cur[b]
             if every:
@@ -322,33 +334,32 @@ def update_grads(x, state_graph, state_env, cur, acts, all_actions, adv, dvalue,
                 k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
             mx = -np.inf
             for k in range(k_lo, k_hi):
-                v = k if every else cols[k]
-                mx = max(mx, np.float64(u[v]))
+                mx = max(mx, np.float64(u[k if every else cols[k]]))
             tot = 0.0
             for k in range(k_lo, k_hi):
-                v = k if every else cols[k]
-                tot += np.exp(np.float64(u[v]) - mx)
+                w = np.exp(np.float64(u[k if every else cols[k]]) - mx)
+                pr[k - k_lo] = w
+                tot += w
             lse = mx + np.log(tot)
+            inv_tot = 1.0 / tot
             ent = 0.0
             for k in range(k_lo, k_hi):
-                v = k if every else cols[k]
-                lp = np.float64(u[v]) - lse
-                ent -= np.exp(lp) * lp
+                pr[k - k_lo] *= inv_tot
+                ent -= pr[k - k_lo] * (np.float64(u[k if every else cols[k]]) - lse)
             for i in range(n):
                 gu[i] = 0
             a = acts[b]
             ad = adv[b]
             for k in range(k_lo, k_hi):
-                v = k if every else cols[k]
-                lp = np.float64(u[v]) - lse
-                p = np.exp(lp)
-                gu[v] = _F(inv_b * (ad * p + entropy_coef * p * (lp + ent)))
+                p = pr[k - k_lo]
+                lp = np.float64(u[k if every else cols[k]]) - lse
+                gu[k if every else cols[k]] = _F(inv_b * (ad * p + entropy_coef * p * (lp + ent)))
             gu[a] -= _F(inv_b * ad)
             stats[t, 0] += (np.float64(u[a]) - lse) * ad
             stats[t, 1] += ent
             for q in range(pa + pc):
                 part[q] = 0
-            _backward(x, b, n, lo, ne, ip, rows, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s,
+            _backward(x0, x1, n, lo, ne, ip, rows, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s,
                       m, s1, agg, pu, gu, gp, gm, part, 0)
             _backward_one(x, b, arg[b], vo, indptr, cols, efeat, c1h, c1o, c2h, c2o, cc, s,
                           _F(dvalue[b]), part, pa)

@@ -65,7 +65,7 @@ def torch_logits(batch, actor, x, cur):
 def keep_buffers(graphs, x):
     """The per-state buffers policy_step keeps the actor's forward in."""
     return (np.empty((len(x), max_edges(PackedGraphs(graphs))), np.float32),
-            np.empty((len(x), 4, x.shape[1]), np.float32))
+            np.empty((len(x), 4, x.shape[1]), np.float32), np.empty((len(x), x.shape[1])), np.empty(len(x)))
 
 
 def kernel_args(graphs, actor, critic):

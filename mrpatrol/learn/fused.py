@@ -23,6 +23,7 @@ same seed and count. The arithmetic is float32 (equal to torch's to float roundi
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -33,6 +34,20 @@ import torch
 from mrpatrol.errors import ConfigError
 from mrpatrol.learn.compiled_sun import PackedGraphs
 from mrpatrol.models.torch_modules import TorchSUN
+
+
+def _threading_layer() -> None:
+    """numba's "workqueue" threading layer for the fused kernels (unless the user set
+    ``NUMBA_THREADING_LAYER``): OpenMP's idle workers spin, which on a busy machine (or one
+    shared with other processes) cost far more than they save — measured ~5× slower on 2
+    loaded cores. Takes effect only before numba's first parallel call in the process."""
+    import numba
+
+    if "NUMBA_THREADING_LAYER" not in os.environ:
+        numba.config.THREADING_LAYER = "workqueue"
+
+
+_threading_layer()
 
 
 def _max_threads() -> int:
@@ -124,6 +139,9 @@ class FusedUpdater:
         #: the actor's forward of every rollout state (per edge; per vertex 4 values)
         self.buf_m = np.empty((t_len, e, me), np.float32)
         self.buf_keep = np.empty((t_len, e, 4, env.n_max), np.float32)
+        #: its policy: the action set's probabilities and log-sum-exp
+        self.buf_p = np.empty((t_len, e, env.n_max))
+        self.buf_lse = np.empty((t_len, e))
         graphs_tau = np.array([g.mean_edge_length for g in graphs])[self.env_graph] / env.speed
         self.tau = graphs_tau
 
@@ -153,7 +171,7 @@ class FusedUpdater:
             self.buf_vert[t] = env.vertices
             policy_step(obs, self.env_graph, env.vertices, self.all_actions, uniform[t], *self.graph_arrays,
                         *ap, *cp, self.slope, self.threads, self.buf_act[t], self.buf_val[t], self.buf_arg[t],
-                        self.buf_m[t], self.buf_keep[t])
+                        self.buf_m[t], self.buf_keep[t], self.buf_p[t], self.buf_lse[t])
             obs, rew, dt, trunc, final = env.step(self.buf_act[t])
             buf_rew[t], buf_trunc[t] = rew, trunc
             buf_disc[t] = cfg.gamma ** (dt / self.tau) if by_time else cfg.gamma
@@ -186,7 +204,8 @@ class FusedUpdater:
         diff = value.astype(np.float64) - target
         dvalue = cfg.value_coef * 2.0 * diff / n_b
         ga, gc, st = update_grads(self.buf_obs.reshape(n_b, env.n_max, 2), self.buf_m.reshape(n_b, -1),
-                                  self.buf_keep.reshape(n_b, 4, env.n_max), self.state_graph, self.state_env,
+                                  self.buf_keep.reshape(n_b, 4, env.n_max), self.buf_p.reshape(n_b, -1),
+                                  self.buf_lse.reshape(-1), self.state_graph, self.state_env,
                                   self.buf_vert.reshape(-1), self.buf_act.reshape(-1), self.all_actions,
                                   adv, dvalue, self.buf_arg.reshape(-1), float(cfg.entropy_coef),
                                   *self.graph_arrays, *ap, *cp, self.slope, self.threads)

@@ -209,12 +209,15 @@ def _max_edges(g_n, g_vo, indptr):
 
 @njit(cache=True, parallel=True, fastmath=True)
 def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, rows, cols, efeat,
-                a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, threads, act, value, arg, keep_m, keep_v):
+                a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, threads, act, value, arg, keep_m, keep_v,
+                keep_p, keep_lse):
     """Every episode's action (sampled), its state's value and the value's vertex (see the
     module notes). ``all_actions[e]``: the softmax ranges over all the graph's vertices
     (else over the current vertex ``cur[e]``'s neighbours); ``uniform[e]`` in [0, 1).
     The actor's forward is kept for :func:`update_grads`: per edge ``keep_m[e]``, per vertex
-    ``keep_v[e]`` = (f1's output pre-activation, message sum, output pre-activation, utility)."""
+    ``keep_v[e]`` = (f1's output pre-activation, message sum, output pre-activation, utility),
+    and its policy: the action set's probabilities ``keep_p[e]`` (in the action set's order) and
+    the log-sum-exp ``keep_lse[e]`` of their utilities."""
     n_e, n_max = obs.shape[0], obs.shape[1]
     me = _max_edges(g_n, g_vo, indptr)
     nt = max(1, min(threads, n_e))
@@ -240,8 +243,8 @@ def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, ro
             value[e] = uc[best]
             arg[e] = best
             u = keep_v[e, 3]
-            _forward(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s, keep_m[e], keep_v[e, 0],
-                     keep_v[e, 1], keep_v[e, 2], u)
+            _forward(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s, keep_m[e],
+                     keep_v[e, 0], keep_v[e, 1], keep_v[e, 2], u)
             c = cur[e]
             every = all_actions[e]
             if every:
@@ -256,6 +259,10 @@ def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, ro
                 w = np.exp(np.float64(u[k if every else cols[k]]) - mx)
                 cdf[k - k_lo] = tot + w
                 tot += w
+            inv_tot = 1.0 / tot
+            for k in range(k_hi - k_lo):
+                keep_p[e, k] = (cdf[k] - (cdf[k - 1] if k > 0 else 0.0)) * inv_tot
+            keep_lse[e] = mx + np.log(tot)
             thr = uniform[e] * tot
             pick = k_hi - 1
             for k in range(k_lo, k_hi):
@@ -291,12 +298,11 @@ def values(obs, state_graph, g_n, g_vo, indptr, cols, efeat, c1h, c1o, c2h, c2o,
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def update_grads(x, keep_m, keep_v, state_graph, state_env, cur, acts, all_actions, adv, dvalue, arg,
-                 entropy_coef,
-                 g_n, g_vo, indptr, rows, cols, efeat, a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s,
-                 threads):
+def update_grads(x, keep_m, keep_v, keep_p, keep_lse, state_graph, state_env, cur, acts, all_actions,
+                 adv, dvalue, arg, entropy_coef, g_n, g_vo, indptr, rows, cols, efeat,
+                 a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, threads):
     """Gradients of the A2C loss over states ``x`` (B, N_max, 2), whose actor forward
-    :func:`policy_step` kept in ``keep_m``, ``keep_v``: the actor's (policy term
+    and policy :func:`policy_step` kept in ``keep_*``: the actor's (policy term
     ``-mean(logp(a)·adv)``, entropy bonus ``-entropy_coef · mean entropy``) and the critic's
     (``dvalue[b]``: the loss's gradient with respect to state b's value, at vertex ``arg[b]``).
 
@@ -314,7 +320,6 @@ def update_grads(x, keep_m, keep_v, state_graph, state_env, cur, acts, all_actio
         xs0, xs1, gm = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
         x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
         gu, gp = np.empty(n_max, _F), np.empty(n_max, _F)
-        pr = np.empty(n_max)
         part = np.zeros(pa + pc, _F)
         b_lo, b_hi = _chunk(t, nt, n_b)
         for b in range(b_lo, b_hi):
@@ -332,19 +337,10 @@ def update_grads(x, keep_m, keep_v, state_graph, state_env, cur, acts, all_actio
                 k_lo, k_hi = 0, n
             else:
                 k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
-            mx = -np.inf
-            for k in range(k_lo, k_hi):
-                mx = max(mx, np.float64(u[k if every else cols[k]]))
-            tot = 0.0
-            for k in range(k_lo, k_hi):
-                w = np.exp(np.float64(u[k if every else cols[k]]) - mx)
-                pr[k - k_lo] = w
-                tot += w
-            lse = mx + np.log(tot)
-            inv_tot = 1.0 / tot
+            pr = keep_p[b]
+            lse = keep_lse[b]
             ent = 0.0
             for k in range(k_lo, k_hi):
-                pr[k - k_lo] *= inv_tot
                 ent -= pr[k - k_lo] * (np.float64(u[k if every else cols[k]]) - lse)
             for i in range(n):
                 gu[i] = 0

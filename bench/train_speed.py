@@ -11,7 +11,10 @@ Environment steps per second on this machine, single-threaded:
 4. full A2C training (rollouts + updates) of the SUN with the default settings, on the
    Python env and on the compiled env (the same weights: the rollouts are bit-identical);
 5. A2C with ``sun_kernel="compiled"`` (the SUN's forward and backward in numba) and with
-   ``graphs_per_batch`` graphs per update (bigger batches), alone and together.
+   ``graphs_per_batch`` graphs per update (bigger batches), alone and together;
+6. A2C with ``sun_kernel="fused"`` (rollout — actor and critic in one sweep, sampling in numba —
+   and the update's gradients in numba; :mod:`mrpatrol.learn.fused`) and ``graphs_per_batch``
+   graphs, on one numba thread and on ``--threads`` (default 2).
 
 Each A2C line also gives env steps per CPU second of the process (``time.process_time``),
 the figure to compare on a loaded machine.
@@ -19,7 +22,8 @@ the figure to compare on a loaded machine.
 All on random graphs of the paper's training distribution. Prints the machine load
 (the machine is shared, so figures are noisy).
 
-Usage: python bench/train_speed.py [--updates 100] [--graphs 3] [--graphs-per-batch 16] [--cold]
+Usage: python bench/train_speed.py [--updates 100] [--graphs 3] [--graphs-per-batch 16] [--threads 2]
+[--cold] [--only-fused]
 """
 
 from __future__ import annotations
@@ -81,6 +85,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20000, help="random-action env steps")
     ap.add_argument("--graphs-per-batch", type=int, default=16, help="graphs of the many-graph lines")
     ap.add_argument("--cold", action="store_true", help="also time a compile from an empty cache")
+    ap.add_argument("--threads", type=int, default=2, help="numba threads of the last fused line")
+    ap.add_argument("--only-fused", action="store_true", help="only the sun_kernel=fused lines")
     args = ap.parse_args()
 
     import gymnasium
@@ -145,6 +151,20 @@ def main() -> None:
               f"{res.env_steps / cpu:,.0f} per CPU second)")
         return res.steps_per_second
 
+    k = args.graphs_per_batch
+    updates = max(1, args.updates * args.graphs // k)
+    many_cfg = A2CConfig(n_graphs=k, graphs_per_batch=k, updates_per_graph=updates)
+    t0 = time.perf_counter()
+    A2C(A2CConfig(n_graphs=1, updates_per_graph=1, n_steps=2, sun_kernel="fused", threads=args.threads),
+        seed=0).train()
+    print(f"fused kernels first call (numba cache load or compile): {time.perf_counter() - t0:.2f} s")
+    fused = many_cfg.model_copy(update={"sun_kernel": "fused"})
+    if args.only_fused:
+        a2c(f"graphs_per_batch={k}, sun_kernel=fused, 1 thread", fused, "compiled")
+        a2c(f"graphs_per_batch={k}, sun_kernel=fused, threads={args.threads}",
+            fused.model_copy(update={"threads": args.threads}), "compiled")
+        print(f"load average {os.getloadavg()[0]:.2f}")
+        return
     t0 = time.perf_counter()
     A2C(A2CConfig(n_graphs=1, updates_per_graph=1, n_steps=2, sun_kernel="compiled"), seed=0).train()
     print(f"compiled SUN first call (numba cache load or compile): {time.perf_counter() - t0:.2f} s")
@@ -152,11 +172,12 @@ def main() -> None:
     a2c("default config, Python env", cfg, "python")
     a2c("default config, compiled env", cfg, "compiled")
     a2c("sun_kernel=compiled, compiled env", cfg.model_copy(update={"sun_kernel": "compiled"}), "compiled")
-    updates = max(1, args.updates * args.graphs // k)
-    many_cfg = A2CConfig(n_graphs=k, graphs_per_batch=k, updates_per_graph=updates)
     a2c(f"graphs_per_batch={k}, compiled env", many_cfg, "compiled")
     a2c(f"graphs_per_batch={k}, sun_kernel=compiled, compiled env",
         many_cfg.model_copy(update={"sun_kernel": "compiled"}), "compiled")
+    a2c(f"graphs_per_batch={k}, sun_kernel=fused, 1 thread", fused, "compiled")
+    a2c(f"graphs_per_batch={k}, sun_kernel=fused, threads={args.threads}",
+        fused.model_copy(update={"threads": args.threads}), "compiled")
     print(f"load average {os.getloadavg()[0]:.2f}")
 
 

@@ -270,8 +270,8 @@ class CompiledBatchedPatrol(_Padded):
                  self._g_do, self._indptr, self._cols, self._lens, self._direct, self._dist,
                  self._pred, self._ecc, self._inv_scale, self.speed, self.relative,
                  self.norm_current, obs, rew, dt, trunc)
-        final = obs.copy()
         done = np.flatnonzero(trunc)
+        final = obs.copy() if len(done) else obs  # (only the truncated rows are meaningful)
         if len(done):
             self.finished_returns.extend(self.returns[done].tolist())
             self._restart(done, obs)

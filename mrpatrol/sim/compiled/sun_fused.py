@@ -93,6 +93,54 @@ def _forward(x0, x1, n, lo, ne, indptr_g, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c
 
 
 @njit(cache=True, nogil=True, fastmath=True)
+def _messages(lo, ne, efeat, xs0, xs1, w2h, w2o, s, m):
+    """Per edge the message pre-activation ``m`` of one network (senders gathered)."""
+    for q in range(ne):
+        m[q] = 0
+    for k in range(w2h.shape[0]):
+        a0, a1, a2, o = w2h[k, 0], w2h[k, 1], w2h[k, 2], w2o[k]
+        for q in range(ne):
+            z = a0 * xs0[q] + a1 * xs1[q] + a2 * efeat[lo + q]
+            m[q] += o * _lk(z, s)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _vertices(x0, x1, n, w1h, w1o, c, s, s1, agg, pu, u):
+    """Per vertex f1's output pre-activation ``s1``, then (with the message sums ``agg``) the
+    output pre-activation ``pu`` and the utility ``u`` of one network."""
+    for i in range(n):
+        s1[i] = 0
+    for k in range(w1h.shape[0]):
+        a0, a1, o = w1h[k, 0], w1h[k, 1], w1o[k]
+        for i in range(n):
+            s1[i] += o * _lk(a0 * x0[i] + a1 * x1[i], s)
+    c0, c1 = c[0], c[1]
+    for i in range(n):
+        p = c0 * _lk(s1[i], s) + c1 * agg[i]
+        pu[i] = p
+        u[i] = _lk(p, s)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _forward2(x0, x1, n, lo, ne, indptr_g, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc,
+              s, m, s1, agg, pu, u, mc, s1c, aggc, puc, uc):
+    """:func:`_forward` of the actor (into ``m .. u``) and the critic (into ``mc .. uc``) in one
+    sweep: the gathered inputs and the per-vertex message sums' loop are shared."""
+    _messages(lo, ne, efeat, xs0, xs1, a2h, a2o, s, m)
+    _messages(lo, ne, efeat, xs0, xs1, c2h, c2o, s, mc)
+    for i in range(n):
+        t = _F(0.0)
+        tc = _F(0.0)
+        for q in range(indptr_g[i] - lo, indptr_g[i + 1] - lo):
+            t += _lk(m[q], s)
+            tc += _lk(mc[q], s)
+        agg[i] = t
+        aggc[i] = tc
+    _vertices(x0, x1, n, a1h, a1o, ac, s, s1, agg, pu, u)
+    _vertices(x0, x1, n, c1h, c1o, cc, s, s1c, aggc, puc, uc)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
 def _backward(x0, x1, n, lo, ne, indptr_g, rows, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, s,
               m, s1, agg, pu, gu, gp, gm, acc, off):
     """Add the parameter gradients of ``Σ_i gu_i · u_i`` on state b (after :func:`_forward`
@@ -235,16 +283,15 @@ def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, ro
             ne = indptr[vo + n] - lo
             ip = indptr[vo:vo + n + 1]
             _gather(obs, e, n, lo, ne, cols, x0, x1, xs0, xs1)
-            _forward(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, c1h, c1o, c2h, c2o, cc, s, m, s1, agg, pu, uc)
+            u = keep_v[e, 3]
+            _forward2(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o,
+                      cc, s, keep_m[e], keep_v[e, 0], keep_v[e, 1], keep_v[e, 2], u, m, s1, agg, pu, uc)
             best = 0
             for i in range(1, n):
                 if uc[i] > uc[best]:
                     best = i
             value[e] = uc[best]
             arg[e] = best
-            u = keep_v[e, 3]
-            _forward(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s, keep_m[e],
-                     keep_v[e, 0], keep_v[e, 1], keep_v[e, 2], u)
             c = cur[e]
             every = all_actions[e]
             if every:

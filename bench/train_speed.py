@@ -52,18 +52,22 @@ obs = env.reset()
 env.step(env.vertices)
 t1 = time.perf_counter()
 compiled_sun(TorchSUN(), torch.from_numpy(obs), PackedGraphs([g]), np.zeros(2, np.int64)).sum().backward()
-print(t1 - t0, time.perf_counter() - t1)
+t2 = time.perf_counter()
+from mrpatrol.learn.a2c import A2C
+A2C(A2CConfig(n_graphs=1, updates_per_graph=1, n_envs=2, n_steps=2, sun_kernel="fused"), seed=0).train()
+print(t1 - t0, t2 - t1, time.perf_counter() - t2)
 """
 
 
-def cold_compile_seconds() -> tuple[float, float]:
-    """Seconds of the first env reset + step, and of the first compiled-SUN forward +
-    backward, with an empty numba cache in a fresh process (imports not counted)."""
+def cold_compile_seconds() -> tuple[float, float, float]:
+    """Seconds of the first env reset + step, of the first compiled-SUN forward + backward,
+    and of a first (tiny) ``sun_kernel="fused"`` training, with an empty numba cache in a fresh
+    process (imports not counted)."""
     with tempfile.TemporaryDirectory() as d:
         out = subprocess.run([sys.executable, "-c", _COLD], env={**os.environ, "NUMBA_CACHE_DIR": d},
                              capture_output=True, text=True, check=True)
-    env_s, sun_s = out.stdout.strip().splitlines()[-1].split()
-    return float(env_s), float(sun_s)
+    env_s, sun_s, fused_s = out.stdout.strip().splitlines()[-1].split()
+    return float(env_s), float(sun_s), float(fused_s)
 
 
 def random_steps(env, rng: np.random.Generator, batches: int) -> float:
@@ -126,9 +130,9 @@ def main() -> None:
     fast.step(fast.vertices)
     print(f"compiled env first call (import, pack, numba cache load): {time.perf_counter() - t0:.2f} s")
     if args.cold:
-        env_s, sun_s = cold_compile_seconds()
+        env_s, sun_s, fused_s = cold_compile_seconds()
         print(f"cold compile (empty NUMBA_CACHE_DIR, fresh process): env {env_s:.2f} s, "
-              f"compiled SUN {sun_s:.2f} s")
+              f"compiled SUN {sun_s:.2f} s, fused kernels {fused_s:.2f} s")
     rate = random_steps(fast, rng, 10 * args.steps // 16)
     print(f"compiled batched env (16 episodes), {g.n_vertices} vertices: {rate:,.0f} steps/s "
           f"({rate / py_rate:.0f}× the Python env)")

@@ -146,17 +146,48 @@ class FusedUpdater:
         self.tau = graphs_tau
 
     def _values(self, obs: np.ndarray, state_graph: np.ndarray, cp: tuple) -> np.ndarray:
-        from mrpatrol.sim.compiled.sun_fused import values
+        from mrpatrol.sim.compiled import sun_fused as k
 
         out = np.empty(len(obs), np.float32)
         g_n, g_vo, indptr, _rows, cols, efeat = self.graph_arrays
-        values(obs, state_graph, g_n, g_vo, indptr, cols, efeat, *cp, self.slope, self.threads, out)
+        if self.threads == 1:  # the serial kernels: no parallel launch (nor its compilation)
+            k._values_chunk(0, len(obs), obs, state_graph, g_n, g_vo, indptr, cols, efeat, *cp, self.slope,
+                            out)
+        else:
+            k.values(obs, state_graph, g_n, g_vo, indptr, cols, efeat, *cp, self.slope, self.threads, out)
         return out
+
+    def _policy(self, t: int, obs: np.ndarray, cur: np.ndarray, uniform: np.ndarray, ap: tuple,
+                cp: tuple) -> None:
+        from mrpatrol.sim.compiled import sun_fused as k
+
+        outs = (self.buf_act[t], self.buf_val[t], self.buf_arg[t], self.buf_m[t], self.buf_keep[t],
+                self.buf_p[t], self.buf_lse[t])
+        if self.threads == 1:
+            k._policy_chunk(0, len(obs), obs, self.env_graph, cur, self.all_actions, uniform,
+                            *self.graph_arrays, *ap, *cp, self.slope, *outs)
+        else:
+            k.policy_step(obs, self.env_graph, cur, self.all_actions, uniform, *self.graph_arrays, *ap, *cp,
+                          self.slope, self.threads, *outs)
+
+    def _grads(self, adv: np.ndarray, dvalue: np.ndarray, ap: tuple, cp: tuple) -> tuple[np.ndarray, ...]:
+        from mrpatrol.sim.compiled import sun_fused as k
+
+        n_b = len(adv)
+        args = (self.buf_obs.reshape(n_b, self.env.n_max, 2), self.buf_m.reshape(n_b, -1),
+                self.buf_keep.reshape(n_b, 4, self.env.n_max), self.buf_p.reshape(n_b, -1),
+                self.buf_lse.reshape(-1), self.state_graph, self.state_env, self.buf_vert.reshape(-1),
+                self.buf_act.reshape(-1), self.all_actions, adv, dvalue, self.buf_arg.reshape(-1),
+                float(self.cfg.entropy_coef))
+        if self.threads > 1:
+            return k.update_grads(*args, *self.graph_arrays, *ap, *cp, self.slope, self.threads)
+        pa = sum(a.size for a in ap)
+        acc, stats = np.zeros(pa + sum(c.size for c in cp)), np.zeros(2)
+        k._grads_chunk(0, n_b, *args, 1.0 / n_b, *self.graph_arrays, *ap, *cp, self.slope, acc, stats)
+        return acc[:pa], acc[pa:], stats
 
     def update(self, obs: np.ndarray) -> tuple[np.ndarray, dict[str, float]]:
         """One update from observations ``obs``; the next observations and the logged stats."""
-        from mrpatrol.sim.compiled.sun_fused import policy_step, update_grads
-
         cfg, env, tr = self.cfg, self.env, self.trainer
         t_len, n_env = cfg.n_steps, env.n_envs
         ap, cp = sun_params(tr.actor), sun_params(tr.critic)
@@ -169,9 +200,7 @@ class FusedUpdater:
         for t in range(t_len):
             self.buf_obs[t] = obs
             self.buf_vert[t] = env.vertices
-            policy_step(obs, self.env_graph, env.vertices, self.all_actions, uniform[t], *self.graph_arrays,
-                        *ap, *cp, self.slope, self.threads, self.buf_act[t], self.buf_val[t], self.buf_arg[t],
-                        self.buf_m[t], self.buf_keep[t], self.buf_p[t], self.buf_lse[t])
+            self._policy(t, obs, env.vertices, uniform[t], ap, cp)
             obs, rew, dt, trunc, final = env.step(self.buf_act[t])
             buf_rew[t], buf_trunc[t] = rew, trunc
             buf_disc[t] = cfg.gamma ** (dt / self.tau) if by_time else cfg.gamma
@@ -203,12 +232,7 @@ class FusedUpdater:
             adv = (adv - adv.mean()) / (adv.std(ddof=1) + 1e-8)
         diff = value.astype(np.float64) - target
         dvalue = cfg.value_coef * 2.0 * diff / n_b
-        ga, gc, st = update_grads(self.buf_obs.reshape(n_b, env.n_max, 2), self.buf_m.reshape(n_b, -1),
-                                  self.buf_keep.reshape(n_b, 4, env.n_max), self.buf_p.reshape(n_b, -1),
-                                  self.buf_lse.reshape(-1), self.state_graph, self.state_env,
-                                  self.buf_vert.reshape(-1), self.buf_act.reshape(-1), self.all_actions,
-                                  adv, dvalue, self.buf_arg.reshape(-1), float(cfg.entropy_coef),
-                                  *self.graph_arrays, *ap, *cp, self.slope, self.threads)
+        ga, gc, st = self._grads(adv, dvalue, ap, cp)
         set_grads(tr.actor, ga)
         set_grads(tr.critic, gc)
         torch.nn.utils.clip_grad_norm_([*tr.actor.parameters(), *tr.critic.parameters()], cfg.max_grad_norm)

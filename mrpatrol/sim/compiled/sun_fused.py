@@ -255,7 +255,62 @@ def _max_edges(g_n, g_vo, indptr):
     return out
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
+def _policy_chunk(e_lo, e_hi, obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, rows, cols, efeat,
+                  a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, act, value, arg, keep_m, keep_v,
+                  keep_p, keep_lse):
+    """:func:`policy_step` of episodes ``e_lo .. e_hi``."""
+    n_max = obs.shape[1]
+    me = _max_edges(g_n, g_vo, indptr)
+    xs0, xs1, m = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
+    s1, agg, pu = np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F)
+    x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
+    uc = np.empty(n_max, _F)
+    cdf = np.empty(n_max)
+    for e in range(e_lo, e_hi):
+        g = env_graph[e]
+        n, vo = g_n[g], g_vo[g]
+        lo = indptr[vo]
+        ne = indptr[vo + n] - lo
+        ip = indptr[vo:vo + n + 1]
+        _gather(obs, e, n, lo, ne, cols, x0, x1, xs0, xs1)
+        u = keep_v[e, 3]
+        _forward2(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o,
+                  cc, s, keep_m[e], keep_v[e, 0], keep_v[e, 1], keep_v[e, 2], u, m, s1, agg, pu, uc)
+        best = 0
+        for i in range(1, n):
+            if uc[i] > uc[best]:
+                best = i
+        value[e] = uc[best]
+        arg[e] = best
+        c = cur[e]
+        every = all_actions[e]
+        if every:
+            k_lo, k_hi = 0, n
+        else:
+            k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
+        mx = -np.inf
+        for k in range(k_lo, k_hi):
+            mx = max(mx, np.float64(u[k if every else cols[k]]))
+        tot = 0.0
+        for k in range(k_lo, k_hi):
+            w = np.exp(np.float64(u[k if every else cols[k]]) - mx)
+            cdf[k - k_lo] = tot + w
+            tot += w
+        inv_tot = 1.0 / tot
+        for k in range(k_hi - k_lo):
+            keep_p[e, k] = (cdf[k] - (cdf[k - 1] if k > 0 else 0.0)) * inv_tot
+        keep_lse[e] = mx + np.log(tot)
+        thr = uniform[e] * tot
+        pick = k_hi - 1
+        for k in range(k_lo, k_hi):
+            if cdf[k - k_lo] > thr:
+                pick = k
+                break
+        act[e] = pick if every else cols[pick]
+
+
+@njit(cache=True, parallel=True)
 def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, rows, cols, efeat,
                 a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, threads, act, value, arg, keep_m, keep_v,
                 keep_p, keep_lse):
@@ -266,85 +321,105 @@ def policy_step(obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, ro
     ``keep_v[e]`` = (f1's output pre-activation, message sum, output pre-activation, utility),
     and its policy: the action set's probabilities ``keep_p[e]`` (in the action set's order) and
     the log-sum-exp ``keep_lse[e]`` of their utilities."""
-    n_e, n_max = obs.shape[0], obs.shape[1]
-    me = _max_edges(g_n, g_vo, indptr)
+    n_e = obs.shape[0]
     nt = max(1, min(threads, n_e))
     for t in prange(nt):
-        xs0, xs1, m = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
-        s1, agg, pu = np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F)
-        x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
-        uc = np.empty(n_max, _F)
-        cdf = np.empty(n_max)
         e_lo, e_hi = _chunk(t, nt, n_e)
-        for e in range(e_lo, e_hi):
-            g = env_graph[e]
-            n, vo = g_n[g], g_vo[g]
-            lo = indptr[vo]
-            ne = indptr[vo + n] - lo
-            ip = indptr[vo:vo + n + 1]
-            _gather(obs, e, n, lo, ne, cols, x0, x1, xs0, xs1)
-            u = keep_v[e, 3]
-            _forward2(x0, x1, n, lo, ne, ip, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o,
-                      cc, s, keep_m[e], keep_v[e, 0], keep_v[e, 1], keep_v[e, 2], u, m, s1, agg, pu, uc)
-            best = 0
-            for i in range(1, n):
-                if uc[i] > uc[best]:
-                    best = i
-            value[e] = uc[best]
-            arg[e] = best
-            c = cur[e]
-            every = all_actions[e]
-            if every:
-                k_lo, k_hi = 0, n
-            else:
-                k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
-            mx = -np.inf
-            for k in range(k_lo, k_hi):
-                mx = max(mx, np.float64(u[k if every else cols[k]]))
-            tot = 0.0
-            for k in range(k_lo, k_hi):
-                w = np.exp(np.float64(u[k if every else cols[k]]) - mx)
-                cdf[k - k_lo] = tot + w
-                tot += w
-            inv_tot = 1.0 / tot
-            for k in range(k_hi - k_lo):
-                keep_p[e, k] = (cdf[k] - (cdf[k - 1] if k > 0 else 0.0)) * inv_tot
-            keep_lse[e] = mx + np.log(tot)
-            thr = uniform[e] * tot
-            pick = k_hi - 1
-            for k in range(k_lo, k_hi):
-                if cdf[k - k_lo] > thr:
-                    pick = k
-                    break
-            act[e] = pick if every else cols[pick]
+        _policy_chunk(e_lo, e_hi, obs, env_graph, cur, all_actions, uniform, g_n, g_vo, indptr, rows, cols,
+                      efeat, a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, act, value, arg, keep_m,
+                      keep_v, keep_p, keep_lse)
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
+def _values_chunk(b_lo, b_hi, obs, state_graph, g_n, g_vo, indptr, cols, efeat, c1h, c1o, c2h, c2o, cc, s,
+                  value):
+    """:func:`values` of states ``b_lo .. b_hi``."""
+    n_max = obs.shape[1]
+    me = _max_edges(g_n, g_vo, indptr)
+    xs0, xs1, m = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
+    s1, agg, pu, u = np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F)
+    x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
+    for b in range(b_lo, b_hi):
+        g = state_graph[b]
+        n, vo = g_n[g], g_vo[g]
+        lo = indptr[vo]
+        ne = indptr[vo + n] - lo
+        _gather(obs, b, n, lo, ne, cols, x0, x1, xs0, xs1)
+        _forward(x0, x1, n, lo, ne, indptr[vo:vo + n + 1], efeat, xs0, xs1, c1h, c1o, c2h, c2o, cc, s,
+                 m, s1, agg, pu, u)
+        best = u[0]
+        for i in range(1, n):
+            best = max(best, u[i])
+        value[b] = best
+
+
+@njit(cache=True, parallel=True)
 def values(obs, state_graph, g_n, g_vo, indptr, cols, efeat, c1h, c1o, c2h, c2o, cc, s, threads, value):
     """The critic's value (max over the graph's vertices) of each state."""
-    n_b, n_max = obs.shape[0], obs.shape[1]
-    me = _max_edges(g_n, g_vo, indptr)
+    n_b = obs.shape[0]
     nt = max(1, min(threads, n_b))
     for t in prange(nt):
-        xs0, xs1, m = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
-        s1, agg, pu, u = np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F), np.empty(n_max, _F)
-        x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
         b_lo, b_hi = _chunk(t, nt, n_b)
-        for b in range(b_lo, b_hi):
-            g = state_graph[b]
-            n, vo = g_n[g], g_vo[g]
-            lo = indptr[vo]
-            ne = indptr[vo + n] - lo
-            _gather(obs, b, n, lo, ne, cols, x0, x1, xs0, xs1)
-            _forward(x0, x1, n, lo, ne, indptr[vo:vo + n + 1], efeat, xs0, xs1, c1h, c1o, c2h, c2o, cc, s,
-                     m, s1, agg, pu, u)
-            best = u[0]
-            for i in range(1, n):
-                best = max(best, u[i])
-            value[b] = best
+        _values_chunk(b_lo, b_hi, obs, state_graph, g_n, g_vo, indptr, cols, efeat, c1h, c1o, c2h, c2o, cc, s,
+                      value)
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
+def _grads_chunk(b_lo, b_hi, x, keep_m, keep_v, keep_p, keep_lse, state_graph, state_env, cur, acts,
+                 all_actions, adv, dvalue, arg, entropy_coef, inv_b, g_n, g_vo, indptr, rows, cols, efeat,
+                 a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, acc, stats):
+    """:func:`update_grads` of states ``b_lo .. b_hi``, added to ``acc`` (actor then critic
+    parameters) and ``stats``."""
+    n_max = x.shape[1]
+    pa = a1h.size + a1o.size + a2h.size + a2o.size + 2
+    pc = c1h.size + c1o.size + c2h.size + c2o.size + 2
+    me = _max_edges(g_n, g_vo, indptr)
+    xs0, xs1, gm = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
+    x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
+    gu, gp = np.empty(n_max, _F), np.empty(n_max, _F)
+    part = np.zeros(pa + pc, _F)
+    for b in range(b_lo, b_hi):
+        g = state_graph[b]
+        e_ = state_env[b]
+        n, vo = g_n[g], g_vo[g]
+        lo = indptr[vo]
+        ne = indptr[vo + n] - lo
+        ip = indptr[vo:vo + n + 1]
+        _gather(x, b, n, lo, ne, cols, x0, x1, xs0, xs1)
+        m, s1, agg, pu, u = keep_m[b], keep_v[b, 0], keep_v[b, 1], keep_v[b, 2], keep_v[b, 3]
+        every = all_actions[e_]
+        c = cur[b]
+        if every:
+            k_lo, k_hi = 0, n
+        else:
+            k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
+        pr = keep_p[b]
+        lse = keep_lse[b]
+        ent = 0.0
+        for k in range(k_lo, k_hi):
+            ent -= pr[k - k_lo] * (np.float64(u[k if every else cols[k]]) - lse)
+        for i in range(n):
+            gu[i] = 0
+        a = acts[b]
+        ad = adv[b]
+        for k in range(k_lo, k_hi):
+            p = pr[k - k_lo]
+            lp = np.float64(u[k if every else cols[k]]) - lse
+            gu[k if every else cols[k]] = _F(inv_b * (ad * p + entropy_coef * p * (lp + ent)))
+        gu[a] -= _F(inv_b * ad)
+        stats[0] += (np.float64(u[a]) - lse) * ad
+        stats[1] += ent
+        for q in range(pa + pc):
+            part[q] = 0
+        _backward(x0, x1, n, lo, ne, ip, rows, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s,
+                  m, s1, agg, pu, gu, gp, gm, part, 0)
+        _backward_one(x, b, arg[b], vo, indptr, cols, efeat, c1h, c1o, c2h, c2o, cc, s,
+                      _F(dvalue[b]), part, pa)
+        for q in range(pa + pc):
+            acc[q] += part[q]
+
+
+@njit(cache=True, parallel=True)
 def update_grads(x, keep_m, keep_v, keep_p, keep_lse, state_graph, state_env, cur, acts, all_actions,
                  adv, dvalue, arg, entropy_coef, g_n, g_vo, indptr, rows, cols, efeat,
                  a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, threads):
@@ -355,59 +430,18 @@ def update_grads(x, keep_m, keep_v, keep_p, keep_lse, state_graph, state_env, cu
 
     Returns (actor gradients, critic gradients) flat float64 in the layout w1h, w1o, w2h, w2o, c,
     and (Σ logp(a)·adv, Σ entropy) over the states."""
-    n_b, n_max = x.shape[0], x.shape[1]
+    n_b = x.shape[0]
     pa = a1h.size + a1o.size + a2h.size + a2o.size + 2
     pc = c1h.size + c1o.size + c2h.size + c2o.size + 2
-    me = _max_edges(g_n, g_vo, indptr)
     nt = max(1, min(threads, n_b))
     acc = np.zeros((nt, pa + pc))
     stats = np.zeros((nt, 2))
     inv_b = 1.0 / n_b
     for t in prange(nt):
-        xs0, xs1, gm = np.empty(me, _F), np.empty(me, _F), np.empty(me, _F)
-        x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
-        gu, gp = np.empty(n_max, _F), np.empty(n_max, _F)
-        part = np.zeros(pa + pc, _F)
         b_lo, b_hi = _chunk(t, nt, n_b)
-        for b in range(b_lo, b_hi):
-            g = state_graph[b]
-            e_ = state_env[b]
-            n, vo = g_n[g], g_vo[g]
-            lo = indptr[vo]
-            ne = indptr[vo + n] - lo
-            ip = indptr[vo:vo + n + 1]
-            _gather(x, b, n, lo, ne, cols, x0, x1, xs0, xs1)
-            m, s1, agg, pu, u = keep_m[b], keep_v[b, 0], keep_v[b, 1], keep_v[b, 2], keep_v[b, 3]
-            every = all_actions[e_]
-            c = cur[b]
-            if every:
-                k_lo, k_hi = 0, n
-            else:
-                k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
-            pr = keep_p[b]
-            lse = keep_lse[b]
-            ent = 0.0
-            for k in range(k_lo, k_hi):
-                ent -= pr[k - k_lo] * (np.float64(u[k if every else cols[k]]) - lse)
-            for i in range(n):
-                gu[i] = 0
-            a = acts[b]
-            ad = adv[b]
-            for k in range(k_lo, k_hi):
-                p = pr[k - k_lo]
-                lp = np.float64(u[k if every else cols[k]]) - lse
-                gu[k if every else cols[k]] = _F(inv_b * (ad * p + entropy_coef * p * (lp + ent)))
-            gu[a] -= _F(inv_b * ad)
-            stats[t, 0] += (np.float64(u[a]) - lse) * ad
-            stats[t, 1] += ent
-            for q in range(pa + pc):
-                part[q] = 0
-            _backward(x0, x1, n, lo, ne, ip, rows, efeat, xs0, xs1, a1h, a1o, a2h, a2o, ac, s,
-                      m, s1, agg, pu, gu, gp, gm, part, 0)
-            _backward_one(x, b, arg[b], vo, indptr, cols, efeat, c1h, c1o, c2h, c2o, cc, s,
-                          _F(dvalue[b]), part, pa)
-            for q in range(pa + pc):
-                acc[t, q] += part[q]
+        _grads_chunk(b_lo, b_hi, x, keep_m, keep_v, keep_p, keep_lse, state_graph, state_env, cur, acts,
+                     all_actions, adv, dvalue, arg, entropy_coef, inv_b, g_n, g_vo, indptr, rows, cols, efeat,
+                     a1h, a1o, a2h, a2o, ac, c1h, c1o, c2h, c2o, cc, s, acc[t], stats[t])
     tot_acc = np.zeros(pa + pc)
     tot_stats = np.zeros(2)
     for t in range(nt):

@@ -194,6 +194,19 @@ def test_fused_training_is_deterministic_and_resumes(tmp_path):
     assert whole.weights == again.weights, "a two-thread fused run is not reproducible"
     assert all(np.isfinite(h["policy_loss"]) and np.isfinite(h["value_loss"]) for h in whole.history)
 
+    def interrupt(done, total):
+        if done > 3:  # during the second group, after the first checkpoint
+            raise Stop
+
+    with pytest.raises(Stop):
+        A2C(cfg, seed=2, workdir=tmp_path / "part", progress=interrupt).train()
+    resumed = A2C(cfg, seed=2, workdir=tmp_path / "part").train()
+    assert resumed.weights == whole.weights, "a resumed fused run differs from an uninterrupted one"
+
+
+class Stop(Exception):
+    pass
+
 
 def test_fused_a2c_learns_like_the_compiled_sun():
     cfg = SMALL.model_copy(update={"updates_per_graph": 200, "n_envs": 8, "n_steps": 8, "lr": 0.01})
@@ -213,3 +226,25 @@ def test_fused_needs_a_sun_and_the_compiled_env():
         A2C(SMALL.model_copy(update={"actor": "mns"}), seed=0).train()
     with pytest.raises(ConfigError, match="compiled learning env"):
         A2C(SMALL, seed=0, engine="python").train()
+
+
+def test_cli_trains_with_the_fused_kernel(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from mrpatrol.cli import app
+    from mrpatrol.models import load_weights
+
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["train", "sun", "--instances", "1", "--workers", "1", "--out", str(out),
+                                 "--set", "n_graphs=2", "--set", "graphs_per_batch=2", "--set",
+                                 "sun_kernel=fused", "--set", "threads=2", "--set", "updates_per_graph=3",
+                                 "--set", "n_envs=2", "--set", "n_steps=4", "--set", "episode_sweeps=1",
+                                 "--val-graphs", "1", "--val-robots", "1", "--val-duration", "100", "-q"])
+    assert r.exit_code == 0, r.output
+    assert load_weights(out / "sun.json", "sun") is not None
+    meta = json.loads((out / "sun.json").read_text())["meta"]
+    assert meta["config"]["sun_kernel"] == "fused" and meta["config"]["threads"] == 2, meta.get("config")
+    r = CliRunner().invoke(app, ["train", "sun", "--out", str(tmp_path / "x"), "--set", "threads=0"])
+    assert r.exit_code == 2 and r.output.startswith("error: --set threads"), r.output

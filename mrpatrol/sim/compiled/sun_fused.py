@@ -267,6 +267,7 @@ def _policy_chunk(e_lo, e_hi, obs, env_graph, cur, all_actions, uniform, g_n, g_
     x0, x1 = np.empty(n_max, _F), np.empty(n_max, _F)
     uc = np.empty(n_max, _F)
     cdf = np.empty(n_max)
+    w32 = np.empty(n_max, _F)
     for e in range(e_lo, e_hi):
         g = env_graph[e]
         n, vo = g_n[g], g_vo[g]
@@ -289,14 +290,15 @@ def _policy_chunk(e_lo, e_hi, obs, env_graph, cur, all_actions, uniform, g_n, g_
             k_lo, k_hi = 0, n
         else:
             k_lo, k_hi = indptr[vo + c], indptr[vo + c + 1]
-        mx = -np.inf
+        mx = u[k_lo if every else cols[k_lo]]
         for k in range(k_lo, k_hi):
-            mx = max(mx, np.float64(u[k if every else cols[k]]))
+            mx = max(mx, u[k if every else cols[k]])
+        for k in range(k_lo, k_hi):  # float32 exp (vectorisable), cumulated in float64
+            w32[k - k_lo] = np.exp(u[k if every else cols[k]] - mx)
         tot = 0.0
-        for k in range(k_lo, k_hi):
-            w = np.exp(np.float64(u[k if every else cols[k]]) - mx)
-            cdf[k - k_lo] = tot + w
-            tot += w
+        for k in range(k_hi - k_lo):
+            tot += np.float64(w32[k])
+            cdf[k] = tot
         inv_tot = 1.0 / tot
         for k in range(k_hi - k_lo):
             keep_p[e, k] = (cdf[k] - (cdf[k - 1] if k > 0 else 0.0)) * inv_tot

@@ -183,7 +183,8 @@ class CompiledBatchedPatrol(_Padded):
         for g, sc in zip(gs, scales, strict=True):
             s = PatrolSession(g, 1, duration=1e12, speed=speed, idleness_scale=sc, reward=reward,
                               distance_norm=distance_norm, graph_knowledge=graph_knowledge)
-            s.reset(0)  # builds an Engine: validates speed and the rest
+            if not sessions:  # builds an Engine: validates speed and the rest (the same for all graphs)
+                s.reset(0)
             sessions.append(s)
         self._layout(gs, int(n_envs))
         self.speed = float(speed)

@@ -337,14 +337,8 @@ class A2C:
                                  np.array([f[1] for f in finals])).numpy()
                 for (t, i, _), v in zip(finals, fv, strict=True):
                     boot[t, i] = v
-        # n-step returns; "time": G = γ_k (r_k + G'), the reward arriving after the step
         scale = 1.0 - cfg.gamma
-        ret = np.empty((t_len, n_env))
-        nxt = boot_last / scale
-        for t in range(t_len - 1, -1, -1):
-            nxt = np.where(buf_trunc[t], boot[t] / scale, nxt)
-            nxt = buf_disc[t] * (buf_rew[t] + nxt) if by_time else buf_rew[t] + cfg.gamma * nxt
-            ret[t] = nxt
+        ret = nstep_returns(buf_rew, buf_disc, buf_trunc, boot, boot_last, cfg.gamma, by_time)
         x = torch.from_numpy(buf_obs.reshape(t_len * n_env, n, 2))
         all_ids = np.tile(ids, t_len)
         logits = self._mask(batch.forward(self.actor, x, all_ids, reuse=True), buf_vert.reshape(-1), masks)
@@ -378,6 +372,22 @@ class A2C:
         allowed = masks[rows, torch.from_numpy(np.asarray(vertices))]
         return logits.masked_fill(~allowed, -1e9)
 
+
+
+def nstep_returns(rew: np.ndarray, disc: np.ndarray, trunc: np.ndarray, boot: np.ndarray,
+                  boot_last: np.ndarray, gamma: float, by_time: bool) -> np.ndarray:
+    """(T, E) n-step discounted returns of a rollout: bootstrapped with the critic's values
+    ``boot_last`` after the last step and ``boot[t]`` where step t truncated (both in units of
+    ``(1 − γ) ·`` return); ``by_time``: G = γ_k (r_k + G'), the reward arriving after the step,
+    with ``disc`` the per-step γ_k; else G = r_k + γ G'."""
+    scale = 1.0 - gamma
+    ret = np.empty(rew.shape)
+    nxt = boot_last / scale
+    for t in range(rew.shape[0] - 1, -1, -1):
+        nxt = np.where(trunc[t], boot[t] / scale, nxt)
+        nxt = disc[t] * (rew[t] + nxt) if by_time else rew[t] + gamma * nxt
+        ret[t] = nxt
+    return ret
 
 
 LOG_FIELDS = ["update", "graph", "vertices", "env_steps", "wall_seconds", "mean_reward",

@@ -142,8 +142,8 @@ class FusedUpdater:
         #: its policy: the action set's probabilities and log-sum-exp
         self.buf_p = np.empty((t_len, e, env.n_max))
         self.buf_lse = np.empty((t_len, e))
-        graphs_tau = np.array([g.mean_edge_length for g in graphs])[self.env_graph] / env.speed
-        self.tau = graphs_tau
+        #: per episode the time-discount unit τ (its graph's mean edge travel time)
+        self.tau = np.array([g.mean_edge_length for g in graphs])[self.env_graph] / env.speed
 
     def _values(self, obs: np.ndarray, state_graph: np.ndarray, cp: tuple) -> np.ndarray:
         from mrpatrol.sim.compiled import sun_fused as k
@@ -217,13 +217,10 @@ class FusedUpdater:
                 boot[t, i] = fv
         else:
             boot_last = self._values(obs, self.env_graph, cp).astype(np.float64)
+        from mrpatrol.learn.a2c import nstep_returns
+
         scale = 1.0 - cfg.gamma
-        ret = np.empty((t_len, n_env))
-        nxt = boot_last / scale
-        for t in range(t_len - 1, -1, -1):
-            nxt = np.where(buf_trunc[t], boot[t] / scale, nxt)
-            nxt = buf_disc[t] * (buf_rew[t] + nxt) if by_time else buf_rew[t] + cfg.gamma * nxt
-            ret[t] = nxt
+        ret = nstep_returns(buf_rew, buf_disc, buf_trunc, boot, boot_last, cfg.gamma, by_time)
         n_b = t_len * n_env
         target = (ret.reshape(-1) * scale).astype(np.float32)
         value = self.buf_val.reshape(-1)

@@ -87,8 +87,14 @@ class A2CConfig(BaseModel):
     graphs_per_batch: int = Field(1, ge=1)
     #: how the SUNs' forward and backward passes run: "torch" (what the shipped weights were
     #: trained with) or "compiled" (numba, :mod:`mrpatrol.learn.compiled_sun`: the same
-    #: function, several times faster, equal to torch's to float rounding)
-    sun_kernel: Literal["torch", "compiled"] = "torch"
+    #: function, several times faster, equal to torch's to float rounding) or "fused" (the
+    #: whole rollout and update in numba, :mod:`mrpatrol.learn.fused`: actor and critic in one
+    #: sweep, actions sampled in numba from a numpy generator — the same distribution, other
+    #: draws — float32; needs the compiled env and a SUN actor; the fastest)
+    sun_kernel: Literal["torch", "compiled", "fused"] = "torch"
+    #: numba threads of ``sun_kernel="fused"`` (at most the machine's; results depend on the
+    #: count only through float rounding); the other kernels use one thread
+    threads: int = Field(1, ge=1)
 
 
 @dataclass
@@ -253,14 +259,27 @@ class A2C:
         env = batched_patrol(graphs[0] if single else graphs, cfg.n_envs, steps[0] if single else steps,
                              seeds[0] if single else seeds, engine=self.engine,
                              distance_norm=cfg.distance_norm, reward=cfg.reward)
+        if cfg.sun_kernel == "fused":
+            from mrpatrol.learn.fused import FusedUpdater, numba_threads
+
+            fused = FusedUpdater(self, env, graphs, _derived(self.seed, ks[0], _TORCH))
+            with numba_threads(cfg.threads):
+                self._run_updates(ks, n, env, lambda o: fused.update(o), log)
+            return
         batch = GraphBatch(graphs, cfg.n_envs, cfg.action_set, compiled=cfg.sun_kernel == "compiled")
         gen = torch.Generator().manual_seed(_derived(self.seed, ks[0], _TORCH))
+        self._run_updates(ks, n, env, lambda o: self._update(env, batch, o, gen), log)
+
+    def _run_updates(self, ks: list[int], n: int, env: Any,
+                     update: Callable[[np.ndarray], tuple[np.ndarray, dict[str, float]]], log) -> None:
+        """``updates_per_graph`` calls of ``update`` from the env's first observations, logged."""
+        cfg = self.config
         obs = env.reset()
         t_graph = time.perf_counter()
         steps_at_start = env.n_env_steps
         stats: dict[str, float] = {}
         for _u in range(cfg.updates_per_graph):
-            obs, stats = self._update(env, batch, obs, gen)
+            obs, stats = update(obs)
             self.updates += 1
             if self.updates % cfg.log_every == 0 or _u == cfg.updates_per_graph - 1:
                 done = env.finished_returns
@@ -318,14 +337,8 @@ class A2C:
                                  np.array([f[1] for f in finals])).numpy()
                 for (t, i, _), v in zip(finals, fv, strict=True):
                     boot[t, i] = v
-        # n-step returns; "time": G = γ_k (r_k + G'), the reward arriving after the step
         scale = 1.0 - cfg.gamma
-        ret = np.empty((t_len, n_env))
-        nxt = boot_last / scale
-        for t in range(t_len - 1, -1, -1):
-            nxt = np.where(buf_trunc[t], boot[t] / scale, nxt)
-            nxt = buf_disc[t] * (buf_rew[t] + nxt) if by_time else buf_rew[t] + cfg.gamma * nxt
-            ret[t] = nxt
+        ret = nstep_returns(buf_rew, buf_disc, buf_trunc, boot, boot_last, cfg.gamma, by_time)
         x = torch.from_numpy(buf_obs.reshape(t_len * n_env, n, 2))
         all_ids = np.tile(ids, t_len)
         logits = self._mask(batch.forward(self.actor, x, all_ids, reuse=True), buf_vert.reshape(-1), masks)
@@ -359,6 +372,22 @@ class A2C:
         allowed = masks[rows, torch.from_numpy(np.asarray(vertices))]
         return logits.masked_fill(~allowed, -1e9)
 
+
+
+def nstep_returns(rew: np.ndarray, disc: np.ndarray, trunc: np.ndarray, boot: np.ndarray,
+                  boot_last: np.ndarray, gamma: float, by_time: bool) -> np.ndarray:
+    """(T, E) n-step discounted returns of a rollout: bootstrapped with the critic's values
+    ``boot_last`` after the last step and ``boot[t]`` where step t truncated (both in units of
+    ``(1 − γ) ·`` return); ``by_time``: G = γ_k (r_k + G'), the reward arriving after the step,
+    with ``disc`` the per-step γ_k; else G = r_k + γ G'."""
+    scale = 1.0 - gamma
+    ret = np.empty(rew.shape)
+    nxt = boot_last / scale
+    for t in range(rew.shape[0] - 1, -1, -1):
+        nxt = np.where(trunc[t], boot[t] / scale, nxt)
+        nxt = disc[t] * (rew[t] + nxt) if by_time else rew[t] + gamma * nxt
+        ret[t] = nxt
+    return ret
 
 
 LOG_FIELDS = ["update", "graph", "vertices", "env_steps", "wall_seconds", "mean_reward",

@@ -183,7 +183,8 @@ class CompiledBatchedPatrol(_Padded):
         for g, sc in zip(gs, scales, strict=True):
             s = PatrolSession(g, 1, duration=1e12, speed=speed, idleness_scale=sc, reward=reward,
                               distance_norm=distance_norm, graph_knowledge=graph_knowledge)
-            s.reset(0)  # builds an Engine: validates speed and the rest
+            if not sessions:  # builds an Engine: validates speed and the rest (the same for all graphs)
+                s.reset(0)
             sessions.append(s)
         self._layout(gs, int(n_envs))
         self.speed = float(speed)
@@ -270,8 +271,8 @@ class CompiledBatchedPatrol(_Padded):
                  self._g_do, self._indptr, self._cols, self._lens, self._direct, self._dist,
                  self._pred, self._ecc, self._inv_scale, self.speed, self.relative,
                  self.norm_current, obs, rew, dt, trunc)
-        final = obs.copy()
         done = np.flatnonzero(trunc)
+        final = obs.copy() if len(done) else obs  # (only the truncated rows are meaningful)
         if len(done):
             self.finished_returns.extend(self.returns[done].tolist())
             self._restart(done, obs)

@@ -9,7 +9,9 @@
    matrix: the process's import of mrpatrol and of the compiled path (numba), its first
    run (loading the cached machine code) and the median of later runs in the same
    process; wall and CPU seconds. Goals: MNS ≤ 0.07 s, SUNS ≤ 0.15 s. The Python engine's
-   time in the same process is printed for comparison.
+   time in the same process is printed for comparison. The row ``mns+map`` is the MNS
+   run with map events (:func:`map_events`: three closures at 1 h, a slowed edge at 2 h,
+   the closed edges reopened at 4 h; global knowledge).
 3. paper-main through the sweep runner (local process pool, engine auto: every strategy of
    it compiled — SEBS, CBLS, SUNS, MNS, and DTAP on its own loop), into a
    temporary directory: wall time, and the sum of per-run seconds by strategy.
@@ -39,6 +41,15 @@ HERE = Path(__file__).resolve()
 GOALS = {"mns": 0.07, "suns": 0.15}
 
 
+def map_events(graph) -> list[dict]:
+    """Three edges close at 1 h, one edge is twice as slow from 2 h, the three reopen at 4 h."""
+    edges = graph.edges.tolist()
+    shut = [edges[i * len(edges) // 5] for i in (1, 2, 3)]
+    return ([{"kind": "close", "at": 3600.0, "edge": e} for e in shut]
+            + [{"kind": "slow", "at": 7200.0, "edge": edges[len(edges) // 2], "factor": 2.0}]
+            + [{"kind": "open", "at": 14400.0, "edge": e} for e in shut])
+
+
 def _child(args: argparse.Namespace) -> None:
     """One measurement in this fresh process; prints one JSON line."""
     import resource
@@ -62,9 +73,11 @@ def _child(args: argparse.Namespace) -> None:
             out[f"{label}_wall"], out[f"{label}_cpu"] = time.perf_counter() - w, time.process_time() - c
     elif args.child == "diag":
         graph = mrpatrol.load_graph(Path(args.shared) / "maps" / "DIAG_floor1.graph")
-        kw = dict(strategy=args.strategy, n_agents=12, duration=21600.0, seed=0,
-                  starts="DIAG_floor1_12_0")
-        if args.strategy in ("mns", "suns"):
+        strategy, _, extra = args.strategy.partition("+")
+        kw = dict(strategy=strategy, n_agents=12, duration=21600.0, seed=0, starts="DIAG_floor1_12_0")
+        if extra == "map":
+            kw["events"] = map_events(graph)
+        if strategy in ("mns", "suns"):
             kw["weights"] = weights
         times = []
         for _ in range(args.repeats + 1):
@@ -183,13 +196,13 @@ def main() -> None:
     _measure(args, "first-call")  # make sure the default cache is warm
 
     print("\n2. 6 h · 12 robots · DIAG_floor1, incl. the idleness matrix; fresh process, warm cache")
-    print(f"   {'':<5}{'import s':>9}{'1st run s':>10}{'later s':>9}{'later CPU s':>12}{'python s':>9}"
+    print(f"   {'':<8}{'import s':>9}{'1st run s':>10}{'later s':>9}{'later CPU s':>12}{'python s':>9}"
           f"{'speed-up':>9}{'goal':>7}")
-    for strategy in ("mns", "suns", "cbls"):
+    for strategy in ("mns", "suns", "cbls", "mns+map"):
         r = _measure(args, "diag", "--strategy", strategy)
         goal = GOALS.get(strategy)
         ok = "-" if goal is None else "ok" if r["later_wall"] <= goal else "MISSED"
-        print(f"   {strategy:<5}{r['import_wall']:>9.2f}{r['first_wall']:>10.3f}{r['later_wall']:>9.3f}"
+        print(f"   {strategy:<8}{r['import_wall']:>9.2f}{r['first_wall']:>10.3f}{r['later_wall']:>9.3f}"
               f"{r['later_cpu']:>12.3f}{r['python_wall']:>9.2f}{r['python_wall'] / r['later_wall']:>8.0f}×"
               f"{ok:>7}   ({r['visits']:,} visits; mean idleness {r['mean_idleness'][0]:.4f} = "
               f"{r['mean_idleness'][1]:.4f})")

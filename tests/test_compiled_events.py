@@ -22,10 +22,11 @@ import mrpatrol
 from mrpatrol import generators
 from mrpatrol.errors import ConfigError
 from mrpatrol.sim.compiled import unsupported_reason
+from mrpatrol.sim.compiled.support import MAP_EVENT_STRATEGIES
 from mrpatrol.sim.events import prepare_events
 from mrpatrol.strategies.registry import get_strategy
 from tests.conftest import WEIGHTS, map_path, need
-from tests.test_compiled_engine import _graph, assert_same_trace, run_both, scenarios
+from tests.test_compiled_engine import COMPILED, _graph, assert_same_trace, run_both, scenarios
 
 pytest.importorskip("numba")
 
@@ -38,9 +39,11 @@ PL_PARAMS = st.sampled_from([None, {"exponent": 6.0}, {"exponent": 8.0},
 
 
 @st.composite
-def open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
-    """A scenario of tests/test_compiled_engine.py with joins, sign-offs and a radio model."""
-    kw = draw(scenarios(maps))
+def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = COMPILED,
+               min_map_events: int = 0) -> dict[str, Any]:
+    """A scenario of tests/test_compiled_engine.py with joins, sign-offs, map events (at least
+    ``min_map_events`` closures) and a radio model."""
+    kw = draw(scenarios(maps, strategies))
     joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
     fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
                           unique_by=lambda x: x[0]))
@@ -49,9 +52,9 @@ def open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
     if not fails and draw(st.booleans()):
         events.append({"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0],
                        "announce": draw(st.booleans())})
-    if kw["strategy"] in ("cr", "random", "sebs"):  # map events (global knowledge)
+    if kw["strategy"] in MAP_EVENT_STRATEGIES:  # map events (global knowledge)
         for i, at, reopen in draw(st.lists(st.tuples(st.integers(0, 99), TIMES, st.sampled_from(
-                [None, 0.5, 30.0])), max_size=3, unique_by=lambda x: x[0])):
+                [None, 0.5, 30.0])), min_size=min_map_events, max_size=3, unique_by=lambda x: x[0])):
             events.append({"kind": "close", "at": at, "edge": i})
             if reopen is not None:
                 events.append({"kind": "open", "at": at + reopen, "edge": i})
@@ -111,6 +114,50 @@ def test_open_world_and_radio_equal_python_on_generated_maps(kw: dict[str, Any])
 def test_open_world_and_radio_equal_python_on_the_paper_maps(kw: dict[str, Any]) -> None:
     need(WEIGHTS)
     _check(kw)
+
+
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("grid", "cycle", "random", "detour", "irregular"), ("mns", "suns"), min_map_events=1))
+def test_mns_and_suns_on_a_changing_map_equal_python(kw: dict[str, Any]) -> None:
+    """MNS and SUNS with closures, reopenings and slow-downs (global knowledge), with the
+    drawn loss, range, delay, fails, sign-offs and joins: the views' neighbour and two-hop
+    distances, edge features, δ, intention expiry and the masked long-range step."""
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.filter_too_much])
+@given(open_world(("DIAG_floor1", "example", "cumberland"), ("mns", "suns"), min_map_events=1))
+def test_mns_and_suns_on_a_changing_paper_map_equal_python(kw: dict[str, Any]) -> None:
+    need(WEIGHTS)
+    _check(kw)
+
+
+@pytest.mark.parametrize("strategy", ["mns", "suns"])
+def test_neural_robots_on_a_map_that_cuts_a_vertex_off(strategy: str) -> None:
+    """A vertex cut off (both its edges closed) and reopened, a slowed edge, a robot that
+    joins on the cut map: the lone robot's long-range step masks the unreachable vertex,
+    δ of the joiner and of ``distance_norm="current"`` leaves it out, expiry reads the
+    announced edges on the view (closed: the view's distance)."""
+    g = generators.cycle(6, 4.0)
+    events = [{"kind": "close", "at": 2.0, "edge": [0, 1]}, {"kind": "close", "at": 2.0, "edge": [0, 5]},
+              {"kind": "slow", "at": 3.0, "edge": [2, 3], "factor": 4.0},
+              {"kind": "open", "at": 60.0, "edge": [0, 1]}]
+    joined = [*events, {"kind": "join", "at": 30.0, "vertex": 4}]
+    w = str(need(WEIGHTS))
+    for extra in ({"n_agents": 1, "starts": [2]},
+                  {"n_agents": 1, "starts": [2], "events": joined, "distance_norm": "current"},
+                  {"n_agents": 3, "starts": [0, 1, 3], "intent_ttl": 0.3, "delay": 0.5},
+                  {"n_agents": 3, "long_range": "no_intentions", "loss": 0.5, "events": joined}):
+        kw = dict(strategy=strategy, duration=200.0, seed=4, weights=w, **{"events": events, **extra})
+        py, co = run_both(g, **kw)
+        tr = py.trace
+        cut = (tr.visit_time > 3.0) & (tr.visit_time < 60.0) & (tr.visit_agent != 0)
+        assert len(set(tr.visit_vertex[cut].tolist())) >= 2 or extra["n_agents"] == 1, \
+            f"{strategy} {extra}: the robots away from vertex 0 should keep patrolling"
+        assert_same_trace(py.trace, co.trace, f"{strategy} {extra} on a cycle with a vertex cut off")
 
 
 def test_a_lone_mns_robot_hears_a_joiner() -> None:
@@ -187,7 +234,9 @@ def test_hypot_and_gauss_replay_cpython() -> None:
 
 @pytest.mark.parametrize(("extra", "reason"), [
     ({"comm": "line_of_sight"}, "line_of_sight"),
-    ({"strategy": "mns", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
+    ({"strategy": "cbls", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
+    ({"strategy": "mns", "events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}],
+      "graph_knowledge": "local"}, "graph_knowledge"),
     ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}], "graph_knowledge": "shared"},
      "graph_knowledge"),
     ({"comm": "path_loss", "events": [{"kind": "open", "at": 50.0, "edge": [0, 1]},

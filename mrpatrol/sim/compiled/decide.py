@@ -217,14 +217,18 @@ def mlp3(rows, ob, s, a, b, e):
 
 
 @njit(cache=True, nogil=True)
-def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, neurons, act, indptr, indices, nbdist):
-    """``NeuralStrategy._long_range_step`` with MNS's vectorised utilities (dense graphs)."""
+def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, masked, neurons, act, indptr, indices, nbdist):
+    """``NeuralStrategy._long_range_step`` with MNS's vectorised utilities (dense graphs).
+    ``masked`` (a changed map): a non-finite distance input is 0 and an unreachable vertex
+    (``dmat[c, v]`` infinite) has utility −∞."""
     n = last.shape[1]
     best_v = 0
     best_u = 0.0
     for v in range(n):
         x1 = (t - last[a, v]) * inv_imax
         x2 = dmat[c, v] * inv_delta
+        if masked and not math.isfinite(x2):
+            x2 = 0.0
         u = 0.0
         for k in range(neurons.shape[0]):
             z = x1 * neurons[k, 0] + x2 * neurons[k, 1]
@@ -234,6 +238,8 @@ def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, neurons, act, indpt
                 az = neurons[k, 2] * z
                 y = az if az >= z else z
             u = y if k == 0 else u + y
+        if masked and not math.isfinite(dmat[c, v]):
+            u = -np.inf
         if v == 0 or u > best_u:
             best_v, best_u = v, u
     lo, hi = indptr[c], indptr[c + 1]
@@ -247,7 +253,7 @@ def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, neurons, act, indpt
 
 
 @njit(cache=True, nogil=True)
-def suns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, indptr, indices, nbdist, f1, f2, fp_c0,
+def suns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, masked, indptr, indices, nbdist, f1, f2, fp_c0,
                     fp_c1, slope, ob1, ob2, efeat):
     """``NeuralStrategy._long_range_step`` with SUNS's vectorised utilities (dense graphs).
 
@@ -255,7 +261,8 @@ def suns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, indptr, indices, n
     ``[(t - last)·inv_imax, D(c, ·)·inv_delta]``, f2 on every arc ``[x_j | e_ij]`` summed
     per vertex from 0.0 in arc order (``np.bincount``), ``φ(c0·f1(x_i) + c1·agg_i)``; its
     BLAS-free dense layers compute what ``mlp2``/``mlp3`` compute. Then the first-index
-    argmax and the neighbour minimising ``d + D(·, target)``, as :func:`mns_long_range`.
+    argmax and the neighbour minimising ``d + D(·, target)``, as :func:`mns_long_range`
+    (``masked`` as there).
     """
     n = last.shape[1]
     best_v = 0
@@ -264,10 +271,18 @@ def suns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, indptr, indices, n
         m = 0.0
         for q in range(indptr[v], indptr[v + 1]):
             j = indices[q]
-            m += mlp3(f2, ob2, slope, (t - last[a, j]) * inv_imax, dmat[c, j] * inv_delta, efeat[q])
-        s1 = mlp2(f1, ob1, slope, (t - last[a, v]) * inv_imax, dmat[c, v] * inv_delta)
+            x2 = dmat[c, j] * inv_delta
+            if masked and not math.isfinite(x2):
+                x2 = 0.0
+            m += mlp3(f2, ob2, slope, (t - last[a, j]) * inv_imax, x2, efeat[q])
+        x2 = dmat[c, v] * inv_delta
+        if masked and not math.isfinite(x2):
+            x2 = 0.0
+        s1 = mlp2(f1, ob1, slope, (t - last[a, v]) * inv_imax, x2)
         z = fp_c0 * s1 + fp_c1 * m
         u = z if z > 0 else slope * z
+        if masked and not math.isfinite(dmat[c, v]):
+            u = -np.inf
         if v == 0 or u > best_u:
             best_v, best_u = v, u
     lo, hi = indptr[c], indptr[c + 1]

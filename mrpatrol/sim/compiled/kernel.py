@@ -230,16 +230,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
 
     changed = False  # has the map changed (OpenWorld._motion, the closed-vertex guard)
     cur = 0  # the current map state
-    for a in range(k0):  # on_start
-        if neural:
-            inv_delta[a] = 1.0 / ecc[starts[a]]
-        elif code == SEBS:
-            v0 = starts[a]
-            last[a, v0] = last[a, v0] if last[a, v0] >= START_BIAS else START_BIAS
-            amin[a] = -1
-        elif cbls:  # CBLS.on_start
-            last[a, starts[a]] = START_BIAS
-            ccount[a, starts[a]] = 1
+    dm = dmat  # the distances of the current map (a changed map: its state's)
     n_events = -1  # the start counts as a pass through the loop below with a = -1
     t = 0.0
     a = -1
@@ -260,11 +251,15 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 M.load_state(cur, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths,
                              ms_den)
                 bound = ms_par[cur, 0]
+                dm = ms_dist[cur]
                 if code == SEBS:
                     g1, g2, logk = ms_par[cur, 1], ms_par[cur, 2], ms_par[cur, 3]
-                    if has_ttl:
-                        for b in range(k):  # IntentExpiry.set_graph
-                            next_check[b] = -np.inf
+                elif neural:  # NeuralStrategy.on_graph_change: views, edge features, δ of joiners
+                    M.load_neural(dm, ms_par[cur, 4], indptr, indices, lengths, nbdist, two_off, two_d, efeat,
+                                  ecc)
+                if has_ttl and (code == SEBS or neural):
+                    for b in range(k):  # IntentExpiry.set_graph
+                        next_check[b] = -np.inf
                 if map_i[r, 1]:  # a close: robots on the edge turn back
                     ht, hk, hp, hsize, seq = M.turn_back(
                         te, map_i[r, 2], map_i[r, 3], kcur, alive, lastleg, ls, le, lf, lt, track_legs, leg,
@@ -307,6 +302,18 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
                     vt[nv], va[nv], vv[nv], vg[nv] = 0.0, a, starts[a], True
                     nv += 1
+                for a in range(k0):  # on_start (after the world events at 0: δ on the map then)
+                    if not alive[a]:
+                        continue
+                    if neural:
+                        inv_delta[a] = 1.0 / ecc[starts[a]]
+                    elif code == SEBS:
+                        v0 = starts[a]
+                        last[a, v0] = last[a, v0] if last[a, v0] >= START_BIAS else START_BIAS
+                        amin[a] = -1
+                    elif cbls:  # CBLS.on_start
+                        last[a, starts[a]] = START_BIAS
+                        ccount[a, starts[a]] = 1
             if start_i >= k0:
                 n_events = 0
                 continue
@@ -371,8 +378,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     D.visit(last, amin, link, lru, a, v, t)
                 if has_ttl:
                     if changed:
-                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, ms_dist[cur],
-                                 ttl, bound, speed, a, t)
+                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dm, ttl,
+                                 bound, speed, a, t)
                     else:
                         D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 if cbls:
@@ -388,7 +395,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 if norm_current:
                     inv_delta[a] = 1.0 / ecc[v]
                 if has_ttl and t > next_check[a]:
-                    D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
+                    if changed:
+                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dm, ttl,
+                                 bound, speed, a, t)
+                    else:
+                        D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 imax = t - D.oldest_visit(last, amin, link, lru, a)
                 inv_imax = 1.0 / imax if imax > 0 else 1.0
                 if lone and heard[a]:
@@ -402,10 +413,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                             go_long = False
                             break
                 if go_long and is_suns:
-                    nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, indptr, indices,
-                                            nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
+                    nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dm, changed, indptr,
+                                            indices, nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
                 elif go_long:
-                    nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, neurons, act,
+                    nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dm, changed, neurons, act,
                                            indptr, indices, nbdist)
                 else:
                     nxt = D.neural_local(is_suns, last, cnt, a, v, t, inv_imax, inv_delta[a], penalty,

@@ -129,3 +129,50 @@ def expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dist,
                 intent[a, s] = -1
                 deliv[a, s] = np.inf
     next_check[a] = -np.inf
+
+
+@njit(cache=True, nogil=True)
+def load_neural(dist, mean_edge, indptr, indices, lengths, nbdist, two_off, two_d, efeat, ecc):
+    """MNS's and SUNS's tables of the map state just loaded (its CSR is in ``indptr``,
+    ``indices``, ``lengths``; ``dist`` its distances), as the strategies rebuild them in
+    ``on_graph_change`` (dense maps: every distance is a row entry of the view's matrix):
+
+    * ``nbdist``: ``LocalViews.neighbour_distances``, D(c, w) per arc c→w;
+    * SUNS (``efeat`` not empty): ``LocalViews.two_hop``'s ``two_off``/``two_d`` (D(c, j)
+      for each arc i→j of each arc c→i, laid out as :func:`.pack.graph_arrays` does) and
+      the edge features ``lengths / mean edge length``;
+    * ``ecc``: :func:`~mrpatrol.strategies.open_world.finite_eccentricity` of every vertex
+      (δ of a robot that joins, and of ``distance_norm="current"``; on a connected view it
+      is ``paths.eccentricity``, what a joiner on an uncut view uses).
+    """
+    n = len(indptr) - 1
+    for c in range(n):
+        for p in range(indptr[c], indptr[c + 1]):
+            nbdist[p] = dist[c, indices[p]]
+    if len(efeat):
+        two_off[0] = 0
+        for p in range(indptr[n]):
+            w = indices[p]
+            two_off[p + 1] = two_off[p] + indptr[w + 1] - indptr[w]
+        for c in range(n):
+            for p in range(indptr[c], indptr[c + 1]):
+                w = indices[p]
+                base = two_off[p] - indptr[w]
+                for q in range(indptr[w], indptr[w + 1]):
+                    two_d[base + q] = dist[c, indices[q]]
+        for p in range(indptr[n]):
+            efeat[p] = lengths[p] / mean_edge
+    if len(ecc):
+        for v in range(n):
+            e = dist[v, 0]
+            m = -np.inf  # the largest finite distance
+            for w in range(n):
+                d = dist[v, w]
+                if d > e:
+                    e = d
+                if d > m and d < np.inf:
+                    m = d
+            if math.isfinite(e) and e > 0:
+                ecc[v] = e
+            else:
+                ecc[v] = m if m > 0 else 1.0

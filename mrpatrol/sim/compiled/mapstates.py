@@ -7,8 +7,10 @@ kernel reads of its view: the CSR (closed edges removed, slowed lengths scaled),
 next hops of ``OpenWorld._motion`` (``view.paths.next_hop``, i.e. the transposed
 predecessor matrix; negative when unreachable), the distances (``IntentExpiry.lifetime``
 of an announced edge that closed) and, for SEBS, the :class:`~mrpatrol.strategies.bayes.BayesRule`
-of the view and the expiry bound of ``IntentExpiry.set_graph``. The kernel copies a state
-into its working arrays when its event fires.
+of the view and the expiry bound of ``IntentExpiry.set_graph``, and for MNS and SUNS the
+view's mean edge length (SUNS's edge features); the kernel copies a state into its working
+arrays when its event fires and derives the neural strategies' tables from its distances
+(:func:`~mrpatrol.sim.compiled.mapkernel.load_neural`).
 
 Shortest-path ties: the engine repairs a new view's tables from the nearest state solved
 so far (``ShortestPaths.derive``), which state that is depends on when views are first
@@ -31,6 +33,8 @@ MAP_KINDS = ("close", "open", "slow")
 #: the largest map the kernel takes map events on, and the most table entries (states × N²)
 MAX_MAP_VERTICES = 1024
 MAX_TABLE_ENTRIES = 1 << 25
+#: columns of ``ms_par`` (:func:`pack_states`)
+N_PAR = 5
 
 
 @dataclass
@@ -89,7 +93,7 @@ def solve(graph: PatrolGraph, events: Sequence[Any]) -> MapStates:
 def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed: float
                 ) -> tuple[np.ndarray, ...]:
     """``(map_i, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par)``;
-    ``ms_par`` per state: expiry bound, G1, G2, log scale (SEBS)."""
+    ``ms_par`` per state: expiry bound, G1, G2, log scale (SEBS), mean edge length."""
     n = ms.graphs[0].n_vertices
     s_count = len(ms.graphs)
     indptr = np.stack([np.asarray(g.indptr, dtype=np.int64) for g in ms.graphs])
@@ -98,10 +102,11 @@ def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed:
     lengths = np.concatenate([np.asarray(g.lengths, dtype=np.float64) for g in ms.graphs])
     nh = np.stack([np.ascontiguousarray(p.T, dtype=np.int32) for p in ms.pred])
     dist = np.stack([np.asarray(d, dtype=np.float64) for d in ms.dist])
-    par = np.zeros((s_count, 4))
+    par = np.zeros((s_count, N_PAR))
     den = np.zeros(len(indices))
     ttl = getattr(params, "intent_ttl", None)
     for s, g in enumerate(ms.graphs):
+        par[s, 4] = g.mean_edge_length
         if ttl is not None:
             shortest = float(g.lengths.min()) / float(speed) if len(g.lengths) else 1.0
             par[s, 0] = ttl * max(1.0, shortest)
@@ -109,7 +114,7 @@ def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed:
             from mrpatrol.strategies.bayes import BayesRule
 
             rule = BayesRule(params, g, n_agents)
-            par[s, 1:] = rule.G1, rule.G2, rule.log_scale
+            par[s, 1:4] = rule.G1, rule.G2, rule.log_scale
             den[off[s]:off[s + 1]] = [c for row in rule.denominators for c in row]
     assert nh.shape == (s_count, n, n)
     return ms.changes, indptr, off, indices, lengths, den, nh, dist, par
@@ -119,4 +124,4 @@ def no_states() -> tuple[np.ndarray, ...]:
     """The arrays of a run without map events (one signature for every run)."""
     z1 = np.zeros(0, dtype=np.int64)
     return (np.zeros((0, 4), dtype=np.int64), np.zeros((0, 0), dtype=np.int64), z1, z1, np.zeros(0),
-            np.zeros(0), np.zeros((0, 0, 0), dtype=np.int32), np.zeros((0, 0, 0)), np.zeros((0, 4)))
+            np.zeros(0), np.zeros((0, 0, 0), dtype=np.int32), np.zeros((0, 0, 0)), np.zeros((0, N_PAR)))

@@ -49,9 +49,9 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     if map_events(events):  # the kernel overwrites these with each map state's: copies
         maps = pack_states(solve(graph, events), scenario.strategy, params, scenario.n_agents,
                            float(scenario.speed))
-        g = {**g, **{key: g[key].copy() for key in ("indptr", "indices", "lengths")}}
-        if "den" in net:
-            net = {**net, "den": net["den"].copy()}
+        g = {**g, **{key: g[key].copy() for key in ("indptr", "indices", "lengths", "nbdist", "two_off",
+                                                    "two_d", "efeat")}}
+        net = {**net, **{key: net[key].copy() for key in ("den", "ecc") if key in net}}
     zeros2 = np.zeros((0, 0))
     out = run(p.code, g["indptr"], g["indices"], g["lengths"], g["positions"], g["nbdist"], g["direct"],
               g["hop_keys"], g["hop_vals"], g["dmat"], g["two_off"], g["two_d"], g["efeat"],

@@ -7,10 +7,12 @@ MNS's and SUNS's long-range step — one robot, or ``long_range="no_intentions"`
 above the dense-matrix limit); loss per recipient or per message, range and
 delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing
 (``fail`` and ``attrition`` events, with or without ``announce``) and joining; map events
-under global knowledge for CR, SEBS and the random walk (:func:`_map_reason`). Everything
-else — a strategy registered by a third party or replaced under a built-in name, speed
-noise, other map events, ``line_of_sight``, any Scenario field this module does not know
-set away from its default (options added after it) — runs on the Python engine.
+(close / open / slow) under global knowledge for MNS, SUNS, CR, SEBS and the random walk
+on maps up to 1,024 vertices with the ideal radio (:func:`_map_reason`). Everything else —
+a strategy registered by a third party or replaced under a built-in name, speed noise,
+map events with CBLS or DTAP or under ``graph_knowledge="local"``/``"shared"``,
+``line_of_sight``, any Scenario field this module does not know set away from its default
+(options added after it) — runs on the Python engine.
 """
 
 from __future__ import annotations
@@ -39,8 +41,8 @@ HANDLED_FIELDS = frozenset({
 })
 #: world events the kernel applies (:mod:`mrpatrol.sim.compiled.world`)
 COMPILED_EVENTS = ("fail", "attrition", "join", "close", "open", "slow")
-#: strategies that run map events compiled (their decisions read only the map's CSR)
-MAP_EVENT_STRATEGIES = ("random", "cr", "sebs")
+#: strategies that run map events compiled (each map state's tables: :mod:`.mapstates`)
+MAP_EVENT_STRATEGIES = ("random", "cr", "sebs", "mns", "suns")
 #: radio models the kernel replays (:mod:`mrpatrol.sim.compiled.radio`)
 COMPILED_COMM = ("ideal", "gilbert_elliott", "path_loss")
 #: strategy parameters the kernel implements, per strategy (any other must be at its default:

@@ -42,9 +42,22 @@ GOALS = {"mns": 0.07, "suns": 0.15}
 
 
 def map_events(graph) -> list[dict]:
-    """Three edges close at 1 h, one edge is twice as slow from 2 h, the three reopen at 4 h."""
+    """Three edges close at 1 h (the first ones from a fifth of the edge list on that keep
+    the map connected), one edge is twice as slow from 2 h, the three reopen at 4 h."""
+    import numpy as np
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     edges = graph.edges.tolist()
-    shut = [edges[i * len(edges) // 5] for i in (1, 2, 3)]
+    shut: list = []
+    for e in edges[len(edges) // 5:]:
+        keep = [x for x in edges if x not in (*shut, e)]
+        u, v = np.array(keep).T
+        adj = coo_matrix((np.ones(len(keep)), (u, v)), shape=(graph.n_vertices,) * 2)
+        if connected_components(adj, directed=False)[0] == 1:
+            shut.append(e)
+        if len(shut) == 3:
+            break
     return ([{"kind": "close", "at": 3600.0, "edge": e} for e in shut]
             + [{"kind": "slow", "at": 7200.0, "edge": edges[len(edges) // 2], "factor": 2.0}]
             + [{"kind": "open", "at": 14400.0, "edge": e} for e in shut])

@@ -11,7 +11,8 @@
    process; wall and CPU seconds. Goals: MNS ≤ 0.07 s, SUNS ≤ 0.15 s. The Python engine's
    time in the same process is printed for comparison. The row ``mns+map`` is the MNS
    run with map events (:func:`map_events`: three closures at 1 h, a slowed edge at 2 h,
-   the closed edges reopened at 4 h; global knowledge).
+   the closed edges reopened at 4 h; global knowledge), ``mns+map-local`` the same under
+   ``graph_knowledge="local"``.
 3. paper-main through the sweep runner (local process pool, engine auto: every strategy of
    it compiled — SEBS, CBLS, SUNS, MNS, and DTAP on its own loop), into a
    temporary directory: wall time, and the sum of per-run seconds by strategy.
@@ -88,8 +89,9 @@ def _child(args: argparse.Namespace) -> None:
         graph = mrpatrol.load_graph(Path(args.shared) / "maps" / "DIAG_floor1.graph")
         strategy, _, extra = args.strategy.partition("+")
         kw = dict(strategy=strategy, n_agents=12, duration=21600.0, seed=0, starts="DIAG_floor1_12_0")
-        if extra == "map":
+        if extra.startswith("map"):
             kw["events"] = map_events(graph)
+            kw["graph_knowledge"] = "local" if extra == "map-local" else "global"
         if strategy in ("mns", "suns"):
             kw["weights"] = weights
         times = []
@@ -209,13 +211,13 @@ def main() -> None:
     _measure(args, "first-call")  # make sure the default cache is warm
 
     print("\n2. 6 h · 12 robots · DIAG_floor1, incl. the idleness matrix; fresh process, warm cache")
-    print(f"   {'':<8}{'import s':>9}{'1st run s':>10}{'later s':>9}{'later CPU s':>12}{'python s':>9}"
+    print(f"   {'':<14}{'import s':>9}{'1st run s':>10}{'later s':>9}{'later CPU s':>12}{'python s':>9}"
           f"{'speed-up':>9}{'goal':>7}")
-    for strategy in ("mns", "suns", "cbls", "mns+map"):
+    for strategy in ("mns", "suns", "cbls", "mns+map", "mns+map-local"):
         r = _measure(args, "diag", "--strategy", strategy)
         goal = GOALS.get(strategy)
         ok = "-" if goal is None else "ok" if r["later_wall"] <= goal else "MISSED"
-        print(f"   {strategy:<8}{r['import_wall']:>9.2f}{r['first_wall']:>10.3f}{r['later_wall']:>9.3f}"
+        print(f"   {strategy:<14}{r['import_wall']:>9.2f}{r['first_wall']:>10.3f}{r['later_wall']:>9.3f}"
               f"{r['later_cpu']:>12.3f}{r['python_wall']:>9.2f}{r['python_wall'] / r['later_wall']:>8.0f}×"
               f"{ok:>7}   ({r['visits']:,} visits; mean idleness {r['mean_idleness'][0]:.4f} = "
               f"{r['mean_idleness'][1]:.4f})")

@@ -2,9 +2,10 @@
 
 Extends the differential test of tests/test_compiled_engine.py: hypothesis-generated
 scenarios (its maps, teams, seeds, loss, range, delay, strategies and parameters) with
-robots joining, robots failing with and without a sign-off, attrition, and the realism
-radio models ``gilbert_elliott`` and ``path_loss``; every Trace array, the open-world
-fields and the radio model's counts must be those of the Python engine.
+robots joining, robots failing with and without a sign-off, attrition, map events (close,
+open, slow) under global and local knowledge for MNS, SUNS, CR, SEBS and the random walk,
+and the realism radio models ``gilbert_elliott`` and ``path_loss``; every Trace array, the
+open-world fields and the radio model's counts must be those of the Python engine.
 """
 
 from __future__ import annotations
@@ -40,9 +41,9 @@ PL_PARAMS = st.sampled_from([None, {"exponent": 6.0}, {"exponent": 8.0},
 
 @st.composite
 def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = COMPILED,
-               min_map_events: int = 0) -> dict[str, Any]:
+               min_map_events: int = 0, knowledge: str | None = None) -> dict[str, Any]:
     """A scenario of tests/test_compiled_engine.py with joins, sign-offs, map events (at least
-    ``min_map_events`` closures) and a radio model."""
+    ``min_map_events`` closures; ``graph_knowledge`` drawn, or ``knowledge``) and a radio model."""
     kw = draw(scenarios(maps, strategies))
     joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
     fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
@@ -63,6 +64,8 @@ def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = C
             events.append({"kind": "slow", "at": at, "edge": i, "factor": f})
     kw["events"] = events
     kw["joins"] = bool(joins)
+    if any("edge" in e for e in events):
+        kw["graph_knowledge"] = knowledge or draw(st.sampled_from(["global", "local"]))
     if not joins and not any("edge" in e for e in events):  # radio models: links for the initial team
         comm = draw(st.sampled_from(["ideal", "gilbert_elliott", "path_loss", "path_loss"]))
         if comm != "ideal":
@@ -92,8 +95,10 @@ def _check(kw: dict[str, Any]) -> None:
     sc = mrpatrol.Scenario(map="x", **{k: v for k, v in kw.items() if k in mrpatrol.Scenario.model_fields},
                            params={k: v for k, v in kw.items() if k not in mrpatrol.Scenario.model_fields})
     why = unsupported_reason(sc, graph, get_strategy(kw["strategy"]))
-    # ties: the engine's own solve order decides those; CBLS with joins runs on Python only
-    assume(why is None or ("ties" not in why and "CBLS with robots joining" not in why))
+    # ties: the engine's own solve order decides those; CBLS with joins runs on Python only;
+    # local knowledge combines at most MAX_LOCAL_STATES map states
+    skip = ("ties", "CBLS with robots joining", "too many map states")
+    assume(why is None or not any(w in why for w in skip))
     py, co = run_both(graph, **kw)
     assert_same_trace(py.trace, co.trace, what)
     assert py.trace.realism == co.trace.realism, \
@@ -135,6 +140,26 @@ def test_mns_and_suns_on_a_changing_paper_map_equal_python(kw: dict[str, Any]) -
     _check(kw)
 
 
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("grid", "cycle", "random", "detour", "irregular"), MAP_EVENT_STRATEGIES, min_map_events=1,
+                  knowledge="local"))
+def test_local_knowledge_equals_python(kw: dict[str, Any]) -> None:
+    """``graph_knowledge="local"``: each robot's own map state (learnt at departures), its
+    routes, decisions, SEBS's rule, the neural tables and expiry on it."""
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.filter_too_much])
+@given(open_world(("DIAG_floor1", "example", "cumberland"), MAP_EVENT_STRATEGIES, min_map_events=1,
+                  knowledge="local"))
+def test_local_knowledge_on_the_paper_maps_equals_python(kw: dict[str, Any]) -> None:
+    need(WEIGHTS)
+    _check(kw)
+
+
 @pytest.mark.parametrize("strategy", ["mns", "suns"])
 def test_neural_robots_on_a_map_that_cuts_a_vertex_off(strategy: str) -> None:
     """A vertex cut off (both its edges closed) and reopened, a slowed edge, a robot that
@@ -158,6 +183,29 @@ def test_neural_robots_on_a_map_that_cuts_a_vertex_off(strategy: str) -> None:
         assert len(set(tr.visit_vertex[cut].tolist())) >= 2 or extra["n_agents"] == 1, \
             f"{strategy} {extra}: the robots away from vertex 0 should keep patrolling"
         assert_same_trace(py.trace, co.trace, f"{strategy} {extra} on a cycle with a vertex cut off")
+
+
+@pytest.mark.parametrize("strategy", ["cr", "sebs", "mns", "suns"])
+def test_robots_learn_a_change_where_they_see_it(strategy: str) -> None:
+    """``graph_knowledge="local"``: each robot routes and decides on its own map until it
+    departs from an endpoint of a changed edge (a run that differs from the global one)."""
+    g = generators.grid(4, 4, 3.0)
+    events = [{"kind": "close", "at": 10.0, "edge": [5, 6]}, {"kind": "slow", "at": 20.0, "edge": [9, 10],
+                                                              "factor": 5.0},
+              {"kind": "close", "at": 30.0, "edge": [1, 2]}, {"kind": "open", "at": 150.0, "edge": [5, 6]},
+              {"kind": "join", "at": 40.0, "vertex": 15}]
+    extra = {"weights": str(need(WEIGHTS))} if strategy in ("mns", "suns") else {}
+    for more in ({}, {"intent_ttl": 2.0, "delay": 0.5, "loss": 0.3}, {"n_agents": 1}):
+        if strategy == "cr" and "intent_ttl" in more:
+            more = {"delay": 0.5, "loss": 0.3}
+        kw = {"strategy": strategy, "duration": 400.0, "seed": 5, "events": events, "n_agents": 3, **extra,
+              **more}
+        py, co = run_both(g, graph_knowledge="local", **kw)
+        assert_same_trace(py.trace, co.trace, f"{strategy} {more} with local knowledge")
+        glob = mrpatrol.simulate(g, engine="compiled", graph_knowledge="global", **kw)
+        assert not (np.array_equal(glob.trace.visit_time, py.trace.visit_time)
+                    and np.array_equal(glob.trace.visit_vertex, py.trace.visit_vertex)), \
+            f"{strategy} {more}: local knowledge should change the run"
 
 
 def test_a_lone_mns_robot_hears_a_joiner() -> None:
@@ -236,7 +284,10 @@ def test_hypot_and_gauss_replay_cpython() -> None:
     ({"comm": "line_of_sight"}, "line_of_sight"),
     ({"strategy": "cbls", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
     ({"strategy": "mns", "events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}],
-      "graph_knowledge": "local"}, "graph_knowledge"),
+      "graph_knowledge": "shared"}, "graph_knowledge"),
+    ({"graph_knowledge": "local", "events": [
+        {"kind": "slow", "at": float(i), "edge": [0, 1], "factor": 2.0 + i} for i in range(17)]},
+     "too many map states"),
     ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}], "graph_knowledge": "shared"},
      "graph_knowledge"),
     ({"comm": "path_loss", "events": [{"kind": "open", "at": 50.0, "edge": [0, 1]},

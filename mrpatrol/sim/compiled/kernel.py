@@ -121,14 +121,16 @@ def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
 def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
         two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
         fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i, ms_indptr, ms_off,
-        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, cap):
+        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges, cap):
     """Run one scenario; returns the visit, leg and message-count arrays of its Trace.
 
     World events (:mod:`.world`): ``fail_t``, ``ev_kind``, ``fail_r`` (time, kind, robot or
     join vertex) in application order; the robots that join get ids from ``len(starts)``
     and rows of ``pcg`` after the initial team's. Radio model: :mod:`.radio`. Map events:
-    the ``ms_*`` arrays of :mod:`.mapstates` (then ``indptr``, ``indices``, ``lengths`` and
-    ``den`` are working copies the kernel overwrites with each state's)."""
+    the ``ms_*`` arrays of :mod:`.mapstates` (then ``indptr``, ``indices``, ``lengths``,
+    ``den`` and the neural tables are working copies the kernel overwrites with each
+    state's); ``ms_edges`` not empty: ``graph_knowledge="local"`` (each robot knows its own
+    map state, learnt at departures, and its state is loaded before its callbacks)."""
     n = len(indptr) - 1
     k0 = len(starts)  # the initial team
     k = k0  # every robot of the run: the initial team and those that join
@@ -229,8 +231,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     seq = np.int64(1)  # the start event took 1
 
     changed = False  # has the map changed (OpenWorld._motion, the closed-vertex guard)
-    cur = 0  # the current map state
-    dm = dmat  # the distances of the current map (a changed map: its state's)
+    cur = 0  # the true map state
+    local = len(ms_edges) > 0  # each robot's own map state (graph_knowledge="local")
+    known = np.zeros(k if local else 0, dtype=np.int64)
+    loaded = 0  # the map state in the working arrays
+    dm = dmat  # the distances of the loaded map (a changed map: its state's)
     n_events = -1  # the start counts as a pass through the loop below with a = -1
     t = 0.0
     a = -1
@@ -248,18 +253,14 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     M.slots_to_vertices(sarc, indptr)
                 changed = True
                 cur = map_i[r, 0]
-                M.load_state(cur, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths,
-                             ms_den)
-                bound = ms_par[cur, 0]
-                dm = ms_dist[cur]
-                if code == SEBS:
-                    g1, g2, logk = ms_par[cur, 1], ms_par[cur, 2], ms_par[cur, 3]
-                elif neural:  # NeuralStrategy.on_graph_change: views, edge features, δ of joiners
-                    M.load_neural(dm, ms_par[cur, 4], indptr, indices, lengths, nbdist, two_off, two_d, efeat,
-                                  ecc)
-                if has_ttl and (code == SEBS or neural):
-                    for b in range(k):  # IntentExpiry.set_graph
-                        next_check[b] = -np.inf
+                if not local:  # global: every robot's map is the true one, told at once (on_graph_change)
+                    loaded = cur
+                    bound, g1, g2, logk, dm = M.use_state(
+                        cur, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                        two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
+                    if has_ttl and (code == SEBS or neural):
+                        for b in range(k):  # IntentExpiry.set_graph
+                            next_check[b] = -np.inf
                 if map_i[r, 1]:  # a close: robots on the edge turn back
                     ht, hk, hp, hsize, seq = M.turn_back(
                         te, map_i[r, 2], map_i[r, 3], kcur, alive, lastleg, ls, le, lf, lt, track_legs, leg,
@@ -279,6 +280,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             # a robot joins (OpenWorld._join): its visit, on_start, then its first decision
             a, v, t = kcur, r, te
             kcur += 1
+            if local and loaded != 0:  # a joiner knows the map itself
+                loaded = 0
+                bound, g1, g2, logk, dm = M.use_state(
+                    0, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                    two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
             goal[a] = v
             leg[a, 0], leg[a, 1] = t, t
             leg[a, 2], leg[a, 3] = positions[v, 0], positions[v, 1]
@@ -302,6 +308,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
                     vt[nv], va[nv], vv[nv], vg[nv] = 0.0, a, starts[a], True
                     nv += 1
+                if local and loaded != 0:  # the team knows the map itself (a joiner at 0 may have learnt)
+                    loaded = 0
+                    bound, g1, g2, logk, dm = M.use_state(
+                        0, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                        two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
                 for a in range(k0):  # on_start (after the world events at 0: δ on the map then)
                     if not alive[a]:
                         continue
@@ -354,6 +365,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             vt[nv], va[nv], vv[nv], vg[nv] = t, a, v, arriving_goal
             nv += 1
         # ------------------------------------------------ the robot's callback
+        if local and loaded != known[a]:  # on its own map
+            loaded = known[a]
+            bound, g1, g2, logk, dm = M.use_state(
+                loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
         if not arriving_goal:  # on_pass
             if lone:
                 heard[a] = False  # the inbox is read
@@ -500,12 +516,21 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                             hsize += 1
                         nm += 1
         # ------------------------------------------------ depart (Engine._motion)
+        if local and changed:  # OpenWorld._learn: the edges at v as they are, then on_graph_change
+            s_new = M.learn(known[a], cur, v, ms_edges)
+            if s_new != known[a]:
+                known[a] = loaded = s_new
+                bound, g1, g2, logk, dm = M.use_state(
+                    loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                    two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
+                if has_ttl and (code == SEBS or neural):
+                    next_check[a] = -np.inf  # IntentExpiry.set_graph
         gl = goal[a]
         seq += 1
         arc = -1
         if gl != v:
             if changed:  # OpenWorld._motion: the view's next hop, or wait when unreachable
-                nxt = ms_nh[cur, v, gl]
+                nxt = ms_nh[loaded, v, gl]
                 if nxt >= 0:
                     arc = _arc(v, nxt, indptr, indices)
                 if arc < 0:

@@ -132,10 +132,11 @@ def expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dist,
 
 
 @njit(cache=True, nogil=True)
-def load_neural(dist, mean_edge, indptr, indices, lengths, nbdist, two_off, two_d, efeat, ecc):
+def load_neural(dist, par, indptr, indices, lengths, nbdist, two_off, two_d, efeat, ecc):
     """MNS's and SUNS's tables of the map state just loaded (its CSR is in ``indptr``,
-    ``indices``, ``lengths``; ``dist`` its distances), as the strategies rebuild them in
-    ``on_graph_change`` (dense maps: every distance is a row entry of the view's matrix):
+    ``indices``, ``lengths``; ``dist`` its distances, ``par`` its row of ``ms_par``), as the
+    strategies rebuild them in ``on_graph_change`` (dense maps: every distance is a row
+    entry of the view's matrix):
 
     * ``nbdist``: ``LocalViews.neighbour_distances``, D(c, w) per arc c→w;
     * SUNS (``efeat`` not empty): ``LocalViews.two_hop``'s ``two_off``/``two_d`` (D(c, j)
@@ -143,7 +144,7 @@ def load_neural(dist, mean_edge, indptr, indices, lengths, nbdist, two_off, two_
       the edge features ``lengths / mean edge length``;
     * ``ecc``: :func:`~mrpatrol.strategies.open_world.finite_eccentricity` of every vertex
       (δ of a robot that joins, and of ``distance_norm="current"``; on a connected view it
-      is ``paths.eccentricity``, what a joiner on an uncut view uses).
+      is ``paths.eccentricity``, what a robot that never saw a change uses).
     """
     n = len(indptr) - 1
     for c in range(n):
@@ -160,19 +161,36 @@ def load_neural(dist, mean_edge, indptr, indices, lengths, nbdist, two_off, two_
                 base = two_off[p] - indptr[w]
                 for q in range(indptr[w], indptr[w + 1]):
                     two_d[base + q] = dist[c, indices[q]]
+        mean_edge = par[4]
         for p in range(indptr[n]):
             efeat[p] = lengths[p] / mean_edge
-    if len(ecc):
-        for v in range(n):
-            e = dist[v, 0]
-            m = -np.inf  # the largest finite distance
-            for w in range(n):
-                d = dist[v, w]
-                if d > e:
-                    e = d
-                if d > m and d < np.inf:
-                    m = d
-            if math.isfinite(e) and e > 0:
-                ecc[v] = e
-            else:
-                ecc[v] = m if m > 0 else 1.0
+    for v in range(len(ecc)):
+        ecc[v] = par[5 + v]
+
+
+@njit(cache=True, nogil=True)
+def use_state(s, sebs, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off, two_d, efeat, ecc,
+              ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par):
+    """Load map state ``s`` (its CSR, SEBS's denominators, the neural tables when there are
+    any); returns its expiry bound, SEBS's ``G1, G2, log scale`` (the arguments' for other
+    strategies) and its distances."""
+    load_state(s, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den)
+    if len(nbdist) and len(ecc):  # MNS or SUNS (only they have eccentricities)
+        load_neural(ms_dist[s], ms_par[s], indptr, indices, lengths, nbdist, two_off, two_d, efeat, ecc)
+    if sebs:
+        return ms_par[s, 0], ms_par[s, 1], ms_par[s, 2], ms_par[s, 3], ms_dist[s]
+    return ms_par[s, 0], g1, g2, logk, ms_dist[s]
+
+
+@njit(cache=True, nogil=True)
+def learn(known, true, v, ms_edges):
+    """``OpenWorld._learn`` under local knowledge: the map state a robot that knows state
+    ``known`` knows once it saw the true state (``true``) of the changed edges at ``v``
+    (``ms_edges``: ``(u, v, radix, count)`` per changed edge, :func:`.mapstates.solve_local`)."""
+    s = known
+    for e in range(ms_edges.shape[0]):
+        if ms_edges[e, 0] == v or ms_edges[e, 1] == v:
+            radix, count = ms_edges[e, 2], ms_edges[e, 3]
+            mine, seen = (s // radix) % count, (true // radix) % count
+            s += (seen - mine) * radix
+    return s

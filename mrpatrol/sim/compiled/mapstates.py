@@ -8,15 +8,22 @@ next hops of ``OpenWorld._motion`` (``view.paths.next_hop``, i.e. the transposed
 predecessor matrix; negative when unreachable), the distances (``IntentExpiry.lifetime``
 of an announced edge that closed) and, for SEBS, the :class:`~mrpatrol.strategies.bayes.BayesRule`
 of the view and the expiry bound of ``IntentExpiry.set_graph``, and for MNS and SUNS the
-view's mean edge length (SUNS's edge features); the kernel copies a state into its working
-arrays when its event fires and derives the neural strategies' tables from its distances
+view's mean edge length (SUNS's edge features) and each vertex's finite eccentricity (δ);
+the kernel copies a state into its working arrays when its event fires and derives the
+neural strategies' tables from its distances
 (:func:`~mrpatrol.sim.compiled.mapkernel.load_neural`).
+
+Under ``graph_knowledge="local"`` each robot knows its own map state, which copies the
+true state of the edges at a vertex when it departs from it: :func:`solve_local` packs every
+combination of the changed edges' states (the kernel keeps each robot's state index and
+loads a robot's state before its callbacks and routes).
 
 Shortest-path ties: the engine repairs a new view's tables from the nearest state solved
 so far (``ShortestPaths.derive``), which state that is depends on when views are first
 used; distances are the same either way, predecessors may differ between equal paths.
-:func:`ambiguous_ties` repairs each state from every earlier one and the run is compiled
-only when all agree (else it falls back, with that reason).
+:func:`solve` repairs each state from every earlier one (:func:`solve_local`: from every
+other one) and the run is compiled only when all agree (else it falls back, with that
+reason).
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ MAP_KINDS = ("close", "open", "slow")
 #: the largest map the kernel takes map events on, and the most table entries (states × N²)
 MAX_MAP_VERTICES = 1024
 MAX_TABLE_ENTRIES = 1 << 25
+#: the most map states local knowledge may combine (:func:`solve_local` checks every pair)
+MAX_LOCAL_STATES = 16
 #: columns of ``ms_par`` (:func:`pack_states`)
 N_PAR = 5
 
@@ -90,10 +99,93 @@ def solve(graph: PatrolGraph, events: Sequence[Any]) -> MapStates:
     return MapStates(graphs, dist, pred, np.array(changes, dtype=np.int64).reshape(-1, 4), ambiguous)
 
 
-def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed: float
-                ) -> tuple[np.ndarray, ...]:
-    """``(map_i, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par)``;
-    ``ms_par`` per state: expiry bound, G1, G2, log scale (SEBS), mean edge length."""
+def solve_local(graph: PatrolGraph, events: Sequence[Any]) -> tuple[MapStates, np.ndarray]:
+    """The map states robots can know under ``graph_knowledge="local"``, and the changed edges.
+
+    A robot's map copies the true state of an edge when it sees it, so each changed edge
+    holds one of the states it takes during the run: the known maps are combinations of
+    those, numbered in mixed radix (edge ``i`` in order of first change, its states in order
+    of appearance, the map's own first: state ``s`` gives edge ``i`` the state
+    ``(s // radix_i) % count_i``; 0 is the map itself). Returns the states (``changes``
+    index the true state among them) and ``(u, v, radix, count)`` per changed edge.
+
+    The tables of each state are the ones a full solve gives; ``ambiguous`` is set when a
+    repair from any other state (the engine repairs from whichever solved state is nearest,
+    which depends on what the robots learned when) would give other tables.
+    """
+    from itertools import product
+
+    from mrpatrol.sim.world import WorldMap, _with
+
+    wm = WorldMap(graph)
+    values: dict[tuple[int, int], list[tuple[bool, float]]] = {}
+    true_states = []
+    for ev in map_events(events):
+        wm.apply(ev.kind, ev.edge, getattr(ev, "factor", 1.0))
+        e = tuple(ev.edge)
+        vals = values.setdefault(e, [(False, 1.0)])
+        if wm.edge_state(e) not in vals:
+            vals.append(wm.edge_state(e))
+        true_states.append((wm.state, ev.kind == "close", *e))
+    edges = list(values)
+    counts = [len(values[e]) for e in edges]
+    radix = np.cumprod([1, *counts[:-1]])
+    states, graphs, dist, pred = [], [], [], []
+    for digits in product(*[range(c) for c in reversed(counts)]):  # state index order
+        digits = digits[::-1]
+        st = frozenset()
+        for e, d in zip(edges, digits, strict=True):
+            st = _with(st, e, values[e][d])
+        g = graph if not st else wm._build(st)
+        d, pr = g.paths._dense
+        states.append(st)
+        graphs.append(g)
+        dist.append(d)
+        pred.append(pr)
+    ambiguous = -1
+    for q, st in enumerate(states):
+        for p, other in enumerate(states):
+            if p == q or ambiguous >= 0:
+                continue
+            g = wm._build(st)
+            od, nd = dict(other), dict(st)
+            changed = [(u, v, wm._length(other, (u, v)), wm._length(st, (u, v)))
+                       for (u, v) in sorted(od.keys() | nd.keys()) if od.get((u, v)) != nd.get((u, v))]
+            g.paths.derive(graphs[p].paths, changed)
+            d, pr = g.paths._dense
+            if not (np.array_equal(pr, pred[q]) and np.array_equal(d, dist[q])):
+                ambiguous = q
+    changes = [(states.index(st), closes, u, v) for st, closes, u, v in true_states]
+    table = np.array([(u, v, r, c) for (u, v), r, c in zip(edges, radix.tolist(), counts, strict=True)],
+                     dtype=np.int64).reshape(-1, 4)
+    return (MapStates(graphs, dist, pred, np.array(changes, dtype=np.int64).reshape(-1, 4), ambiguous),
+            table)
+
+
+def local_state_count(events: Sequence[Any]) -> int:
+    """How many map states :func:`solve_local` would build (before building them)."""
+    seen: dict[tuple[int, int], set] = {}
+    state: dict[tuple[int, int], tuple[bool, float]] = {}
+    for ev in map_events(events):
+        e = tuple(ev.edge)
+        closed, f = state.get(e, (False, 1.0))
+        if ev.kind == "close":
+            closed = True
+        elif ev.kind == "open":
+            closed = False
+        else:
+            f = float(ev.factor)
+        state[e] = (closed, f)
+        seen.setdefault(e, {(False, 1.0)}).add((closed, f))
+    return int(np.prod([len(v) for v in seen.values()])) if seen else 1
+
+
+def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed: float,
+                edges: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """``(map_i, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par,
+    ms_edges)``; ``ms_edges``: the changed edges of local knowledge (:func:`solve_local`), or none;
+    ``ms_par`` per state: expiry bound, G1, G2, log scale (SEBS), mean edge length, then
+    (MNS, SUNS) each vertex's finite eccentricity."""
     n = ms.graphs[0].n_vertices
     s_count = len(ms.graphs)
     indptr = np.stack([np.asarray(g.indptr, dtype=np.int64) for g in ms.graphs])
@@ -102,11 +194,16 @@ def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed:
     lengths = np.concatenate([np.asarray(g.lengths, dtype=np.float64) for g in ms.graphs])
     nh = np.stack([np.ascontiguousarray(p.T, dtype=np.int32) for p in ms.pred])
     dist = np.stack([np.asarray(d, dtype=np.float64) for d in ms.dist])
-    par = np.zeros((s_count, N_PAR))
+    neural = strategy in ("mns", "suns")
+    par = np.zeros((s_count, N_PAR + (n if neural else 0)))
     den = np.zeros(len(indices))
     ttl = getattr(params, "intent_ttl", None)
     for s, g in enumerate(ms.graphs):
         par[s, 4] = g.mean_edge_length
+        if neural:  # δ on this view (a joiner, distance_norm="current"): NeuralStrategy._eccentricity
+            from mrpatrol.strategies.open_world import finite_eccentricity
+
+            par[s, N_PAR:] = [finite_eccentricity(g, v) for v in range(n)]
         if ttl is not None:
             shortest = float(g.lengths.min()) / float(speed) if len(g.lengths) else 1.0
             par[s, 0] = ttl * max(1.0, shortest)
@@ -117,11 +214,17 @@ def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed:
             par[s, 1:4] = rule.G1, rule.G2, rule.log_scale
             den[off[s]:off[s + 1]] = [c for row in rule.denominators for c in row]
     assert nh.shape == (s_count, n, n)
-    return ms.changes, indptr, off, indices, lengths, den, nh, dist, par
+    return ms.changes, indptr, off, indices, lengths, den, nh, dist, par, (_no_edges() if edges is None
+                                                                           else edges)
 
 
 def no_states() -> tuple[np.ndarray, ...]:
     """The arrays of a run without map events (one signature for every run)."""
     z1 = np.zeros(0, dtype=np.int64)
     return (np.zeros((0, 4), dtype=np.int64), np.zeros((0, 0), dtype=np.int64), z1, z1, np.zeros(0),
-            np.zeros(0), np.zeros((0, 0, 0), dtype=np.int32), np.zeros((0, 0, 0)), np.zeros((0, N_PAR)))
+            np.zeros(0), np.zeros((0, 0, 0), dtype=np.int32), np.zeros((0, 0, 0)), np.zeros((0, N_PAR)),
+            _no_edges())
+
+
+def _no_edges() -> np.ndarray:
+    return np.zeros((0, 4), dtype=np.int64)

@@ -9,7 +9,7 @@ import numpy as np
 
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.sim.compiled.kernel import run
-from mrpatrol.sim.compiled.mapstates import map_events, no_states, pack_states, solve
+from mrpatrol.sim.compiled.mapstates import map_events, no_states, pack_states, solve, solve_local
 from mrpatrol.sim.compiled.pack import pack
 from mrpatrol.sim.compiled.radio import radio_arrays, radio_stats
 from mrpatrol.sim.compiled.world import trace_fields, world_arrays
@@ -47,8 +47,11 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     g, net = p.graph, p.net
     maps = no_states()
     if map_events(events):  # the kernel overwrites these with each map state's: copies
-        maps = pack_states(solve(graph, events), scenario.strategy, params, scenario.n_agents,
-                           float(scenario.speed))
+        if scenario.graph_knowledge == "local":
+            states, edges = solve_local(graph, events)
+        else:
+            states, edges = solve(graph, events), None
+        maps = pack_states(states, scenario.strategy, params, scenario.n_agents, float(scenario.speed), edges)
         g = {**g, **{key: g[key].copy() for key in ("indptr", "indices", "lengths", "nbdist", "two_off",
                                                     "two_d", "efeat")}}
         net = {**net, **{key: net[key].copy() for key in ("den", "ecc") if key in net}}

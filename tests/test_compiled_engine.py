@@ -287,8 +287,8 @@ def test_a_subclass_of_a_compiled_strategy_runs_on_python() -> None:
 
 @pytest.mark.parametrize(("extra", "reason"), [
     ({"speed_noise": 0.1}, "speed_noise"),
-    ({"events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}], "graph_knowledge": "local"},
-     "graph_knowledge"),
+    ({"strategy": "cbls", "events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}],
+      "graph_knowledge": "local"}, "map events"),
 ])
 def test_unsupported_scenarios_are_named(extra: dict[str, Any], reason: str) -> None:
     fields = {"map": "grid:3x3:5", "strategy": "cr", "n_agents": 2, "duration": 100.0, **extra}

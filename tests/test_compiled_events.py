@@ -3,7 +3,7 @@
 Extends the differential test of tests/test_compiled_engine.py: hypothesis-generated
 scenarios (its maps, teams, seeds, loss, range, delay, strategies and parameters) with
 robots joining, robots failing with and without a sign-off, attrition, map events (close,
-open, slow) under global and local knowledge for MNS, SUNS, CR, SEBS and the random walk,
+open, slow) under global, local and shared knowledge for MNS, SUNS, CR, SEBS and the random walk,
 and the realism radio models ``gilbert_elliott`` and ``path_loss``; every Trace array, the
 open-world fields and the radio model's counts must be those of the Python engine.
 """
@@ -41,9 +41,10 @@ PL_PARAMS = st.sampled_from([None, {"exponent": 6.0}, {"exponent": 8.0},
 
 @st.composite
 def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = COMPILED,
-               min_map_events: int = 0, knowledge: str | None = None) -> dict[str, Any]:
+               min_map_events: int = 0, knowledge: Any = None) -> dict[str, Any]:
     """A scenario of tests/test_compiled_engine.py with joins, sign-offs, map events (at least
-    ``min_map_events`` closures; ``graph_knowledge`` drawn, or ``knowledge``) and a radio model."""
+    ``min_map_events`` closures; ``graph_knowledge`` drawn, or ``knowledge``: a value or a
+    strategy to draw it from) and a radio model."""
     kw = draw(scenarios(maps, strategies))
     joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
     fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
@@ -65,7 +66,9 @@ def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = C
     kw["events"] = events
     kw["joins"] = bool(joins)
     if any("edge" in e for e in events):
-        kw["graph_knowledge"] = knowledge or draw(st.sampled_from(["global", "local"]))
+        if knowledge is None:
+            knowledge = st.sampled_from(["global", "local", "shared"])
+        kw["graph_knowledge"] = draw(knowledge) if isinstance(knowledge, st.SearchStrategy) else knowledge
     if not joins and not any("edge" in e for e in events):  # radio models: links for the initial team
         comm = draw(st.sampled_from(["ideal", "gilbert_elliott", "path_loss", "path_loss"]))
         if comm != "ideal":
@@ -151,11 +154,23 @@ def test_local_knowledge_equals_python(kw: dict[str, Any]) -> None:
     _check(kw)
 
 
-@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("grid", "cycle", "random", "detour", "irregular"), MAP_EVENT_STRATEGIES, min_map_events=1,
+                  knowledge="shared"))
+def test_shared_knowledge_equals_python(kw: dict[str, Any]) -> None:
+    """``graph_knowledge="shared"``: as local, and a robot that sees a change tells the
+    others in a ``map`` message through the comm model (loss, range, delay, counted); a
+    receiver adopts what is newer than what it knows."""
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                   HealthCheck.filter_too_much])
 @given(open_world(("DIAG_floor1", "example", "cumberland"), MAP_EVENT_STRATEGIES, min_map_events=1,
-                  knowledge="local"))
-def test_local_knowledge_on_the_paper_maps_equals_python(kw: dict[str, Any]) -> None:
+                  knowledge=st.sampled_from(["local", "shared"])))
+def test_local_and_shared_knowledge_on_the_paper_maps_equal_python(kw: dict[str, Any]) -> None:
     need(WEIGHTS)
     _check(kw)
 
@@ -188,7 +203,8 @@ def test_neural_robots_on_a_map_that_cuts_a_vertex_off(strategy: str) -> None:
 @pytest.mark.parametrize("strategy", ["cr", "sebs", "mns", "suns"])
 def test_robots_learn_a_change_where_they_see_it(strategy: str) -> None:
     """``graph_knowledge="local"``: each robot routes and decides on its own map until it
-    departs from an endpoint of a changed edge (a run that differs from the global one)."""
+    departs from an endpoint of a changed edge (a run that differs from the global one);
+    ``"shared"``: it also tells the others (more messages)."""
     g = generators.grid(4, 4, 3.0)
     events = [{"kind": "close", "at": 10.0, "edge": [5, 6]}, {"kind": "slow", "at": 20.0, "edge": [9, 10],
                                                               "factor": 5.0},
@@ -200,11 +216,16 @@ def test_robots_learn_a_change_where_they_see_it(strategy: str) -> None:
             more = {"delay": 0.5, "loss": 0.3}
         kw = {"strategy": strategy, "duration": 400.0, "seed": 5, "events": events, "n_agents": 3, **extra,
               **more}
-        py, co = run_both(g, graph_knowledge="local", **kw)
-        assert_same_trace(py.trace, co.trace, f"{strategy} {more} with local knowledge")
+        for knowledge in ("local", "shared"):
+            py, co = run_both(g, graph_knowledge=knowledge, **kw)
+            assert_same_trace(py.trace, co.trace, f"{strategy} {more} with {knowledge} knowledge")
+        local = mrpatrol.simulate(g, engine="python", graph_knowledge="local", **kw)
+        if strategy == "cr":  # CR sends nothing: the shared run's messages are map messages
+            assert local.trace.messages_sent.sum() == 0 < py.trace.messages_sent.sum(), \
+                f"{more}: CR robots that share what they see should send map messages"
         glob = mrpatrol.simulate(g, engine="compiled", graph_knowledge="global", **kw)
-        assert not (np.array_equal(glob.trace.visit_time, py.trace.visit_time)
-                    and np.array_equal(glob.trace.visit_vertex, py.trace.visit_vertex)), \
+        assert not (np.array_equal(glob.trace.visit_time, local.trace.visit_time)
+                    and np.array_equal(glob.trace.visit_vertex, local.trace.visit_vertex)), \
             f"{strategy} {more}: local knowledge should change the run"
 
 
@@ -283,13 +304,9 @@ def test_hypot_and_gauss_replay_cpython() -> None:
 @pytest.mark.parametrize(("extra", "reason"), [
     ({"comm": "line_of_sight"}, "line_of_sight"),
     ({"strategy": "cbls", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
-    ({"strategy": "mns", "events": [{"kind": "slow", "at": 50.0, "edge": [0, 1], "factor": 2.0}],
-      "graph_knowledge": "shared"}, "graph_knowledge"),
     ({"graph_knowledge": "local", "events": [
         {"kind": "slow", "at": float(i), "edge": [0, 1], "factor": 2.0 + i} for i in range(17)]},
      "too many map states"),
-    ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}], "graph_knowledge": "shared"},
-     "graph_knowledge"),
     ({"comm": "path_loss", "events": [{"kind": "open", "at": 50.0, "edge": [0, 1]},
                                       {"kind": "close", "at": 5.0, "edge": [0, 1]}]}, "comm model"),
     ({"comm": "gilbert_elliott", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "joining"),

@@ -232,8 +232,12 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
 
     changed = False  # has the map changed (OpenWorld._motion, the closed-vertex guard)
     cur = 0  # the true map state
-    local = len(ms_edges) > 0  # each robot's own map state (graph_knowledge="local")
+    local = len(ms_edges) > 0  # each robot's own map state (graph_knowledge="local" or "shared")
+    share = local and ms_edges[0, 4] != 0  # graph_knowledge="shared": map messages
+    reset_expiry = has_ttl and (code == SEBS or neural)  # a new map: IntentExpiry.set_graph
     known = np.zeros(k if local else 0, dtype=np.int64)
+    seen = np.full((k if share else 0, len(ms_edges)), -1.0)  # when each edge's known state was seen
+    obs_t = np.empty(0)  # the send times of delayed map messages, by message row
     loaded = 0  # the map state in the working arrays
     dm = dmat  # the distances of the loaded map (a changed map: its state's)
     n_events = -1  # the start counts as a pass through the loop below with a = -1
@@ -258,7 +262,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     bound, g1, g2, logk, dm = M.use_state(
                         cur, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
                         two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
-                    if has_ttl and (code == SEBS or neural):
+                    if reset_expiry:
                         for b in range(k):  # IntentExpiry.set_graph
                             next_check[b] = -np.inf
                 if map_i[r, 1]:  # a close: robots on the edge turn back
@@ -346,6 +350,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if (key >> 61) == DELIVER:
                 s = msg[payload, 0]
                 delivered[s] += 1
+                if msg[payload, 1] == -2:  # a map message (shared knowledge): never in the inbox
+                    if M.hear(a, msg[payload, 2], msg[payload, 3], obs_t[payload], known, seen, ms_edges) \
+                            and reset_expiry:
+                        next_check[a] = -np.inf
+                    continue
                 if lone:
                     heard[a] = True
                 if msg[payload, 1] < 0:  # a sign-off: nothing to apply
@@ -517,13 +526,23 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         nm += 1
         # ------------------------------------------------ depart (Engine._motion)
         if local and changed:  # OpenWorld._learn: the edges at v as they are, then on_graph_change
-            s_new = M.learn(known[a], cur, v, ms_edges)
+            s_new, mask = M.learn(known[a], cur, v, ms_edges)
             if s_new != known[a]:
+                if share:  # it tells the others what it saw
+                    for e in range(len(ms_edges)):
+                        if (mask >> e) & 1:
+                            seen[a, e] = t
+                    ht, hk, hp, hsize, msg, nm, seq, obs_t = M.share(
+                        a, t, s_new, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range,
+                        range2, leg, loss, per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n,
+                        delay, ht, hk, hp, hsize, msg, nm, seq, obs_t, known, seen, ms_edges, next_check,
+                        reset_expiry)
+                    mcap = len(msg)
                 known[a] = loaded = s_new
                 bound, g1, g2, logk, dm = M.use_state(
                     loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
                     two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
-                if has_ttl and (code == SEBS or neural):
+                if reset_expiry:
                     next_check[a] = -np.inf  # IntentExpiry.set_graph
         gl = goal[a]
         seq += 1

@@ -13,7 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
-from mrpatrol.sim.compiled.heap import ARRIVE, grow, heapify, make_key, push
+from mrpatrol.sim.compiled.bus import filter_copies, grow_msg, recipients
+from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, heapify, make_key, push
 
 
 @njit(cache=True, nogil=True)
@@ -186,11 +187,72 @@ def use_state(s, sebs, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_
 def learn(known, true, v, ms_edges):
     """``OpenWorld._learn`` under local knowledge: the map state a robot that knows state
     ``known`` knows once it saw the true state (``true``) of the changed edges at ``v``
-    (``ms_edges``: ``(u, v, radix, count)`` per changed edge, :func:`.mapstates.solve_local`)."""
+    (``ms_edges``: ``(u, v, radix, count, shared)`` per changed edge,
+    :func:`.mapstates.solve_local`), and the bit mask of the edges it learnt."""
     s = known
+    mask = 0
     for e in range(ms_edges.shape[0]):
         if ms_edges[e, 0] == v or ms_edges[e, 1] == v:
             radix, count = ms_edges[e, 2], ms_edges[e, 3]
             mine, seen = (s // radix) % count, (true // radix) % count
-            s += (seen - mine) * radix
-    return s
+            if mine != seen:
+                s += (seen - mine) * radix
+                mask |= 1 << e
+    return s, mask
+
+
+@njit(cache=True, nogil=True)
+def hear(b, state, mask, t_obs, known, seen, ms_edges):
+    """``OpenWorld._hear``: robot ``b`` adopts the edge states of a ``map`` message (the
+    edges in ``mask``, as they are in map state ``state``, observed at ``t_obs``) that are
+    newer than what it knows of them. True if its map changed (``on_graph_change``)."""
+    s = known[b]
+    for e in range(ms_edges.shape[0]):
+        if (mask >> e) & 1 and t_obs > seen[b, e]:
+            seen[b, e] = t_obs
+            radix, count = ms_edges[e, 2], ms_edges[e, 3]
+            s += ((state // radix) % count - (s // radix) % count) * radix
+    changed = s != known[b]
+    known[b] = s
+    return changed
+
+
+@njit(cache=True, nogil=True)
+def share(a, t, state, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range, range2, leg,
+          loss, per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n, delay, ht, hk, hp, hsize, msg,
+          nm, seq, obs_t, known, seen, ms_edges, next_check, reset):
+    """Robot ``a``'s ``map`` broadcast at ``t`` under ``graph_knowledge="shared"`` (what it
+    just saw: the edges in ``mask`` as they are in ``state``), through the comm model like
+    any message; delivered at once (:func:`hear`, and ``next_check`` of a receiver whose map
+    changed is reset when ``reset``) or scheduled as a row ``(a, -2, state, mask)`` of the
+    delayed messages with its time in ``obs_t``. Returns the heap, its size, the message
+    table, its rows, ``seq`` and ``obs_t``."""
+    sent[a] += 1
+    nr = recipients(a, kcur, alive, rbuf)
+    lost[a] += ndead
+    if not ideal:
+        nr = filter_copies(a, t, rbuf, nr, lost, has_range, range2, leg, loss, per_message, mt,
+                           radio_i, radio_f, radio_mt, radio_gs, radio_n)
+    if delay == 0.0:
+        delivered[a] += nr
+        for i in range(nr):
+            if hear(rbuf[i], state, mask, t, known, seen, ms_edges) and reset:
+                next_check[rbuf[i]] = -np.inf
+        return ht, hk, hp, hsize, msg, nm, seq, obs_t
+    if nr == 0:
+        return ht, hk, hp, hsize, msg, nm, seq, obs_t
+    if nm == len(msg):
+        msg = grow_msg(msg, nm)
+    if nm >= len(obs_t):
+        grown = np.empty(len(msg))
+        grown[:len(obs_t)] = obs_t
+        obs_t = grown
+    msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = a, -2, state, mask
+    obs_t[nm] = t
+    for i in range(nr):
+        seq += 1
+        if hsize == len(ht):
+            ht, hk, hp = grow(ht, hk, hp, hsize)
+        push(ht, hk, hp, hsize, t + delay, make_key(DELIVER, rbuf[i], seq), nm)
+        hsize += 1
+    return ht, hk, hp, hsize, msg, nm + 1, seq, obs_t

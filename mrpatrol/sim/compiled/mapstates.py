@@ -14,9 +14,10 @@ neural strategies' tables from its distances
 (:func:`~mrpatrol.sim.compiled.mapkernel.load_neural`).
 
 Under ``graph_knowledge="local"`` each robot knows its own map state, which copies the
-true state of the edges at a vertex when it departs from it: :func:`solve_local` packs every
-combination of the changed edges' states (the kernel keeps each robot's state index and
-loads a robot's state before its callbacks and routes).
+true state of the edges at a vertex when it departs from it (``"shared"``: and what it
+hears in the ``map`` messages of the others): :func:`solve_local` packs every combination
+of the changed edges' states (the kernel keeps each robot's state index and loads a
+robot's state before its callbacks and routes).
 
 Shortest-path ties: the engine repairs a new view's tables from the nearest state solved
 so far (``ShortestPaths.derive``), which state that is depends on when views are first
@@ -99,15 +100,18 @@ def solve(graph: PatrolGraph, events: Sequence[Any]) -> MapStates:
     return MapStates(graphs, dist, pred, np.array(changes, dtype=np.int64).reshape(-1, 4), ambiguous)
 
 
-def solve_local(graph: PatrolGraph, events: Sequence[Any]) -> tuple[MapStates, np.ndarray]:
-    """The map states robots can know under ``graph_knowledge="local"``, and the changed edges.
+def solve_local(graph: PatrolGraph, events: Sequence[Any], shared: bool = False
+                ) -> tuple[MapStates, np.ndarray]:
+    """The map states robots can know under ``graph_knowledge="local"`` (or ``"shared"``:
+    ``shared``), and the changed edges.
 
     A robot's map copies the true state of an edge when it sees it, so each changed edge
     holds one of the states it takes during the run: the known maps are combinations of
     those, numbered in mixed radix (edge ``i`` in order of first change, its states in order
     of appearance, the map's own first: state ``s`` gives edge ``i`` the state
     ``(s // radix_i) % count_i``; 0 is the map itself). Returns the states (``changes``
-    index the true state among them) and ``(u, v, radix, count)`` per changed edge.
+    index the true state among them) and ``(u, v, radix, count, shared)`` per changed edge
+    (a robot that shares what it sees tells the others the same states).
 
     The tables of each state are the ones a full solve gives; ``ambiguous`` is set when a
     repair from any other state (the engine repairs from whichever solved state is nearest,
@@ -156,8 +160,9 @@ def solve_local(graph: PatrolGraph, events: Sequence[Any]) -> tuple[MapStates, n
             if not (np.array_equal(pr, pred[q]) and np.array_equal(d, dist[q])):
                 ambiguous = q
     changes = [(states.index(st), closes, u, v) for st, closes, u, v in true_states]
-    table = np.array([(u, v, r, c) for (u, v), r, c in zip(edges, radix.tolist(), counts, strict=True)],
-                     dtype=np.int64).reshape(-1, 4)
+    table = np.array([(u, v, r, c, shared)
+                      for (u, v), r, c in zip(edges, radix.tolist(), counts, strict=True)],
+                     dtype=np.int64).reshape(-1, 5)
     return (MapStates(graphs, dist, pred, np.array(changes, dtype=np.int64).reshape(-1, 4), ambiguous),
             table)
 
@@ -183,7 +188,8 @@ def local_state_count(events: Sequence[Any]) -> int:
 def pack_states(ms: MapStates, strategy: str, params: Any, n_agents: int, speed: float,
                 edges: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """``(map_i, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par,
-    ms_edges)``; ``ms_edges``: the changed edges of local knowledge (:func:`solve_local`), or none;
+    ms_edges)``; ``ms_edges``: the changed edges of local or shared knowledge (:func:`solve_local`),
+    or none;
     ``ms_par`` per state: expiry bound, G1, G2, log scale (SEBS), mean edge length, then
     (MNS, SUNS) each vertex's finite eccentricity."""
     n = ms.graphs[0].n_vertices
@@ -227,4 +233,4 @@ def no_states() -> tuple[np.ndarray, ...]:
 
 
 def _no_edges() -> np.ndarray:
-    return np.zeros((0, 4), dtype=np.int64)
+    return np.zeros((0, 5), dtype=np.int64)

@@ -47,8 +47,8 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     g, net = p.graph, p.net
     maps = no_states()
     if map_events(events):  # the kernel overwrites these with each map state's: copies
-        if scenario.graph_knowledge == "local":
-            states, edges = solve_local(graph, events)
+        if scenario.graph_knowledge in ("local", "shared"):
+            states, edges = solve_local(graph, events, scenario.graph_knowledge == "shared")
         else:
             states, edges = solve(graph, events), None
         maps = pack_states(states, scenario.strategy, params, scenario.n_agents, float(scenario.speed), edges)

@@ -7,13 +7,13 @@ MNS's and SUNS's long-range step — one robot, or ``long_range="no_intentions"`
 above the dense-matrix limit); loss per recipient or per message, range and
 delay; the radio models ``gilbert_elliott`` and ``path_loss`` (``comm=``); robots failing
 (``fail`` and ``attrition`` events, with or without ``announce``) and joining; map events
-(close / open / slow) under ``graph_knowledge="global"`` or ``"local"`` for MNS, SUNS, CR,
-SEBS and the random walk on maps up to 1,024 vertices with the ideal radio (local: at most
-:data:`~.mapstates.MAX_LOCAL_STATES` combinations of the changed edges' states;
-:func:`_map_reason`). Everything else — a strategy registered by a third party or replaced
-under a built-in name, speed noise, map events with CBLS or DTAP or under
-``graph_knowledge="shared"``, ``line_of_sight``, any Scenario field this module does not
-know set away from its default (options added after it) — runs on the Python engine.
+(close / open / slow) under every ``graph_knowledge`` (``"global"``, ``"local"``,
+``"shared"``) for MNS, SUNS, CR, SEBS and the random walk on maps up to 1,024 vertices with
+the ideal radio (local and shared: at most :data:`~.mapstates.MAX_LOCAL_STATES`
+combinations of the changed edges' states; :func:`_map_reason`). Everything else — a
+strategy registered by a third party or replaced under a built-in name, speed noise, map
+events with CBLS or DTAP, ``line_of_sight``, any Scenario field this module does not know
+set away from its default (options added after it) — runs on the Python engine.
 """
 
 from __future__ import annotations
@@ -119,10 +119,7 @@ def _map_reason(scenario: Any, graph: PatrolGraph) -> str | None:
     if scenario.strategy not in MAP_EVENT_STRATEGIES:
         return (f"{what} with {scenario.strategy!r} are not compiled "
                 f"(compiled: {', '.join(MAP_EVENT_STRATEGIES)})")
-    local = scenario.graph_knowledge == "local"
-    if scenario.graph_knowledge not in ("global", "local"):
-        return (f"{what} with graph_knowledge={scenario.graph_knowledge!r} are not compiled "
-                "(only 'global' and 'local')")
+    local = scenario.graph_knowledge in ("local", "shared")
     if scenario.comm != "ideal":
         return f"{what} with the comm model {scenario.comm!r} are not compiled"
     n = graph.n_vertices

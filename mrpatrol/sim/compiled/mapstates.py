@@ -100,8 +100,28 @@ def solve(graph: PatrolGraph, events: Sequence[Any]) -> MapStates:
     return MapStates(graphs, dist, pred, np.array(changes, dtype=np.int64).reshape(-1, 4), ambiguous)
 
 
+#: the last few :func:`solve_local` results (the support check and the run solve the same)
+_LOCAL_MEMO: dict[Any, tuple[PatrolGraph, tuple[MapStates, np.ndarray]]] = {}
+
+
 def solve_local(graph: PatrolGraph, events: Sequence[Any], shared: bool = False
                 ) -> tuple[MapStates, np.ndarray]:
+    """:func:`_solve_local`, kept for the last few (graph, map events) pairs: its pairwise
+    tie check is the costly part and every compiled run asks twice (support, then run)."""
+    key = (id(graph), tuple((e.kind, float(e.at), tuple(e.edge), float(getattr(e, "factor", 1.0)))
+                            for e in map_events(events)), bool(shared))
+    hit = _LOCAL_MEMO.get(key)
+    if hit is not None and hit[0] is graph:
+        return hit[1]
+    out = _solve_local(graph, events, shared)
+    if len(_LOCAL_MEMO) >= 4:
+        _LOCAL_MEMO.pop(next(iter(_LOCAL_MEMO)))
+    _LOCAL_MEMO[key] = (graph, out)
+    return out
+
+
+def _solve_local(graph: PatrolGraph, events: Sequence[Any], shared: bool
+                 ) -> tuple[MapStates, np.ndarray]:
     """The map states robots can know under ``graph_knowledge="local"`` (or ``"shared"``:
     ``shared``), and the changed edges.
 

@@ -237,9 +237,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     reset_expiry = has_ttl and (code == SEBS or neural)  # a new map: IntentExpiry.set_graph
     known = np.zeros(k if local else 0, dtype=np.int64)
     seen = np.full((k if share else 0, len(ms_edges)), -1.0)  # when each edge's known state was seen
-    obs_t = np.empty(0)  # the send times of delayed map messages, by message row
     loaded = 0  # the map state in the working arrays
-    dm = dmat  # the distances of the loaded map (a changed map: its state's)
     n_events = -1  # the start counts as a pass through the loop below with a = -1
     t = 0.0
     a = -1
@@ -259,7 +257,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 cur = map_i[r, 0]
                 if not local:  # global: every robot's map is the true one, told at once (on_graph_change)
                     loaded = cur
-                    bound, g1, g2, logk, dm = M.use_state(
+                    bound, g1, g2, logk = M.use_state(
                         cur, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
                         two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
                     if reset_expiry:
@@ -286,7 +284,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             kcur += 1
             if local and loaded != 0:  # a joiner knows the map itself
                 loaded = 0
-                bound, g1, g2, logk, dm = M.use_state(
+                bound, g1, g2, logk = M.use_state(
                     0, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
                     two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
             goal[a] = v
@@ -314,7 +312,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     nv += 1
                 if local and loaded != 0:  # the team knows the map itself (a joiner at 0 may have learnt)
                     loaded = 0
-                    bound, g1, g2, logk, dm = M.use_state(
+                    bound, g1, g2, logk = M.use_state(
                         0, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
                         two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
                 for a in range(k0):  # on_start (after the world events at 0: δ on the map then)
@@ -351,8 +349,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 s = msg[payload, 0]
                 delivered[s] += 1
                 if msg[payload, 1] == -2:  # a map message (shared knowledge): never in the inbox
-                    if M.hear(a, msg[payload, 2], msg[payload, 3], obs_t[payload], known, seen, ms_edges) \
-                            and reset_expiry:
+                    if M.hear_row(a, msg, payload, known, seen, ms_edges) and reset_expiry:
                         next_check[a] = -np.inf
                     continue
                 if lone:
@@ -376,7 +373,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
         # ------------------------------------------------ the robot's callback
         if local and loaded != known[a]:  # on its own map
             loaded = known[a]
-            bound, g1, g2, logk, dm = M.use_state(
+            bound, g1, g2, logk = M.use_state(
                 loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
                 two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
         if not arriving_goal:  # on_pass
@@ -403,8 +400,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     D.visit(last, amin, link, lru, a, v, t)
                 if has_ttl:
                     if changed:
-                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dm, ttl,
-                                 bound, speed, a, t)
+                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths,
+                                 ms_dist[loaded], ttl, bound, speed, a, t)
                     else:
                         D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 if cbls:
@@ -421,8 +418,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     inv_delta[a] = 1.0 / ecc[v]
                 if has_ttl and t > next_check[a]:
                     if changed:
-                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dm, ttl,
-                                 bound, speed, a, t)
+                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths,
+                                 ms_dist[loaded], ttl, bound, speed, a, t)
                     else:
                         D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 imax = t - D.oldest_visit(last, amin, link, lru, a)
@@ -437,12 +434,14 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         if i != a and intent[a, i] >= 0:
                             go_long = False
                             break
+                if go_long:  # the distances of the map the robot knows
+                    dist_now = ms_dist[loaded] if changed else dmat
                 if go_long and is_suns:
-                    nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dm, changed, indptr,
+                    nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dist_now, changed, indptr,
                                             indices, nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
                 elif go_long:
-                    nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dm, changed, neurons, act,
-                                           indptr, indices, nbdist)
+                    nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dist_now, changed, neurons,
+                                           act, indptr, indices, nbdist)
                 else:
                     nxt = D.neural_local(is_suns, last, cnt, a, v, t, inv_imax, inv_delta[a], penalty,
                                          indptr, indices, nbdist, neurons, act, f1, f2, c0, c1, slope,
@@ -532,14 +531,14 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     for e in range(len(ms_edges)):
                         if (mask >> e) & 1:
                             seen[a, e] = t
-                    ht, hk, hp, hsize, msg, nm, seq, obs_t = M.share(
+                    ht, hk, hp, hsize, msg, nm, seq = M.share(
                         a, t, s_new, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range,
                         range2, leg, loss, per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n,
-                        delay, ht, hk, hp, hsize, msg, nm, seq, obs_t, known, seen, ms_edges, next_check,
+                        delay, ht, hk, hp, hsize, msg, nm, seq, known, seen, ms_edges, next_check,
                         reset_expiry)
                     mcap = len(msg)
                 known[a] = loaded = s_new
-                bound, g1, g2, logk, dm = M.use_state(
+                bound, g1, g2, logk = M.use_state(
                     loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
                     two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
                 if reset_expiry:

@@ -173,14 +173,14 @@ def load_neural(dist, par, indptr, indices, lengths, nbdist, two_off, two_d, efe
 def use_state(s, sebs, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off, two_d, efeat, ecc,
               ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par):
     """Load map state ``s`` (its CSR, SEBS's denominators, the neural tables when there are
-    any); returns its expiry bound, SEBS's ``G1, G2, log scale`` (the arguments' for other
-    strategies) and its distances."""
+    any); returns its expiry bound and SEBS's ``G1, G2, log scale`` (the arguments' for other
+    strategies)."""
     load_state(s, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den)
     if len(nbdist) and len(ecc):  # MNS or SUNS (only they have eccentricities)
         load_neural(ms_dist[s], ms_par[s], indptr, indices, lengths, nbdist, two_off, two_d, efeat, ecc)
     if sebs:
-        return ms_par[s, 0], ms_par[s, 1], ms_par[s, 2], ms_par[s, 3], ms_dist[s]
-    return ms_par[s, 0], g1, g2, logk, ms_dist[s]
+        return ms_par[s, 0], ms_par[s, 1], ms_par[s, 2], ms_par[s, 3]
+    return ms_par[s, 0], g1, g2, logk
 
 
 @njit(cache=True, nogil=True)
@@ -218,15 +218,23 @@ def hear(b, state, mask, t_obs, known, seen, ms_edges):
 
 
 @njit(cache=True, nogil=True)
+def hear_row(b, msg, row, known, seen, ms_edges):
+    """:func:`hear` of the delayed ``map`` message in row ``row`` of the message table
+    (``(sender, -2, state | mask << 32, bits of the send time)``, :func:`share`)."""
+    t_obs = np.array([msg[row, 3]]).view(np.float64)[0]
+    return hear(b, msg[row, 2] & 0xFFFFFFFF, msg[row, 2] >> 32, t_obs, known, seen, ms_edges)
+
+
+@njit(cache=True, nogil=True)
 def share(a, t, state, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range, range2, leg,
           loss, per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n, delay, ht, hk, hp, hsize, msg,
-          nm, seq, obs_t, known, seen, ms_edges, next_check, reset):
+          nm, seq, known, seen, ms_edges, next_check, reset):
     """Robot ``a``'s ``map`` broadcast at ``t`` under ``graph_knowledge="shared"`` (what it
     just saw: the edges in ``mask`` as they are in ``state``), through the comm model like
     any message; delivered at once (:func:`hear`, and ``next_check`` of a receiver whose map
-    changed is reset when ``reset``) or scheduled as a row ``(a, -2, state, mask)`` of the
-    delayed messages with its time in ``obs_t``. Returns the heap, its size, the message
-    table, its rows, ``seq`` and ``obs_t``."""
+    changed is reset when ``reset``) or scheduled as a row ``(a, -2, state | mask << 32,
+    bits of t)`` of the delayed messages (:func:`hear_row`). Returns the heap, its size, the
+    message table, its rows and ``seq``."""
     sent[a] += 1
     nr = recipients(a, kcur, alive, rbuf)
     lost[a] += ndead
@@ -238,21 +246,17 @@ def share(a, t, state, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, id
         for i in range(nr):
             if hear(rbuf[i], state, mask, t, known, seen, ms_edges) and reset:
                 next_check[rbuf[i]] = -np.inf
-        return ht, hk, hp, hsize, msg, nm, seq, obs_t
+        return ht, hk, hp, hsize, msg, nm, seq
     if nr == 0:
-        return ht, hk, hp, hsize, msg, nm, seq, obs_t
+        return ht, hk, hp, hsize, msg, nm, seq
     if nm == len(msg):
         msg = grow_msg(msg, nm)
-    if nm >= len(obs_t):
-        grown = np.empty(len(msg))
-        grown[:len(obs_t)] = obs_t
-        obs_t = grown
-    msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = a, -2, state, mask
-    obs_t[nm] = t
+    msg[nm, 0], msg[nm, 1], msg[nm, 2] = a, -2, state | (mask << 32)
+    msg[nm, 3] = np.array([t]).view(np.int64)[0]
     for i in range(nr):
         seq += 1
         if hsize == len(ht):
             ht, hk, hp = grow(ht, hk, hp, hsize)
         push(ht, hk, hp, hsize, t + delay, make_key(DELIVER, rbuf[i], seq), nm)
         hsize += 1
-    return ht, hk, hp, hsize, msg, nm + 1, seq, obs_t
+    return ht, hk, hp, hsize, msg, nm + 1, seq

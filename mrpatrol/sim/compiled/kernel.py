@@ -235,6 +235,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     local = len(ms_edges) > 0  # each robot's own map state (graph_knowledge="local" or "shared")
     share = local and ms_edges[0, 4] != 0  # graph_knowledge="shared": map messages
     reset_expiry = has_ttl and (code == SEBS or neural)  # a new map: IntentExpiry.set_graph
+    hop_len = 0.0  # a changed map: the length of the edge a robot departs along
     known = np.zeros(k if local else 0, dtype=np.int64)
     seen = np.full((k if share else 0, len(ms_edges)), -1.0)  # when each edge's known state was seen
     loaded = 0  # the map state in the working arrays
@@ -371,11 +372,6 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             vt[nv], va[nv], vv[nv], vg[nv] = t, a, v, arriving_goal
             nv += 1
         # ------------------------------------------------ the robot's callback
-        if local and loaded != known[a]:  # on its own map
-            loaded = known[a]
-            bound, g1, g2, logk = M.use_state(
-                loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
-                two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
         if not arriving_goal:  # on_pass
             if lone:
                 heard[a] = False  # the inbox is read
@@ -385,6 +381,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 D.visit(last, amin, link, lru, a, v, t)
         else:  # on_arrival
             send = False
+            if local and loaded != known[a]:  # decisions on its own map (routes: mapkernel.hop)
+                loaded = known[a]
+                bound, g1, g2, logk = M.use_state(
+                    loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                    two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
             if changed and indptr[v + 1] == indptr[v]:  # a closed vertex: wait (OpenWorld._guard)
                 nxt = v
             elif code == RANDOM:
@@ -537,10 +538,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         delay, ht, hk, hp, hsize, msg, nm, seq, known, seen, ms_edges, next_check,
                         reset_expiry)
                     mcap = len(msg)
-                known[a] = loaded = s_new
-                bound, g1, g2, logk = M.use_state(
-                    loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
-                    two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
+                known[a] = s_new  # loaded before its next callback
                 if reset_expiry:
                     next_check[a] = -np.inf  # IntentExpiry.set_graph
         gl = goal[a]
@@ -548,11 +546,12 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
         arc = -1
         if gl != v:
             if changed:  # OpenWorld._motion: the view's next hop, or wait when unreachable
-                nxt = ms_nh[loaded, v, gl]
-                if nxt >= 0:
-                    arc = _arc(v, nxt, indptr, indices)
-                if arc < 0:
+                nxt, hop_len = M.hop(known[a] if local else cur, v, gl, ms_nh, ms_indptr, ms_off, ms_indices,
+                                     ms_lengths)
+                if hop_len < 0.0:
                     goal[a] = v
+                else:
+                    arc = 0  # not an arc of the working arrays: the length is hop_len
             else:
                 nxt, arc = next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n)
         if arc < 0:  # wait STAY_SECONDS
@@ -561,7 +560,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             push(ht, hk, hp, hsize, t + STAY_SECONDS, make_key(ARRIVE, a, seq), v)
             hsize += 1
             continue
-        t1 = t + lengths[arc] / speed
+        t1 = t + (hop_len if changed else lengths[arc]) / speed
         if hsize == len(ht):
             ht, hk, hp = grow(ht, hk, hp, hsize)
         push(ht, hk, hp, hsize, t1, make_key(ARRIVE, a, seq), nxt)

@@ -260,3 +260,18 @@ def share(a, t, state, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, id
         push(ht, hk, hp, hsize, t + delay, make_key(DELIVER, rbuf[i], seq), nm)
         hsize += 1
     return ht, hk, hp, hsize, msg, nm + 1, seq
+
+
+@njit(cache=True, nogil=True)
+def hop(s, v, gl, ms_nh, ms_indptr, ms_off, ms_indices, ms_lengths):
+    """``OpenWorld._motion`` on map state ``s``: the next vertex from ``v`` towards ``gl``
+    and the length of the edge to it, or a negative length when ``gl`` is unreachable (the
+    robot waits). The robot knows the edges at ``v`` as they are, so its map's length is
+    the true one."""
+    nxt = ms_nh[s, v, gl]
+    if nxt >= 0:
+        lo = ms_off[s]
+        for p in range(lo + ms_indptr[s, v], lo + ms_indptr[s, v + 1]):
+            if ms_indices[p] == nxt:
+                return nxt, ms_lengths[p]
+    return nxt, -1.0

@@ -65,6 +65,26 @@ def map_events(events: Sequence[Any]) -> list[Any]:
 
 
 def solve(graph: PatrolGraph, events: Sequence[Any]) -> MapStates:
+    """:func:`_solve`, kept for the last few (graph, map events) pairs (:func:`_memo`)."""
+    return _memo("global", graph, events, _solve)
+
+
+def _memo(kind: str, graph: PatrolGraph, events: Sequence[Any], fn: Any) -> Any:
+    """``fn(graph, events)``, kept for the last few (graph, map events) pairs: every compiled
+    run with map events solves them twice (the support check, then the run)."""
+    key = (kind, id(graph), tuple((e.kind, float(e.at), tuple(e.edge), float(getattr(e, "factor", 1.0)))
+                                  for e in map_events(events)))
+    hit = _MEMO.get(key)
+    if hit is not None and hit[0] is graph:
+        return hit[1]
+    out = fn(graph, events)
+    if len(_MEMO) >= 8:
+        _MEMO.pop(next(iter(_MEMO)))
+    _MEMO[key] = (graph, out)
+    return out
+
+
+def _solve(graph: PatrolGraph, events: Sequence[Any]) -> MapStates:
     """Walk the map events through a :class:`WorldMap`; repair each new state's tables from
     every earlier state (see the module notes) and keep them when all repairs agree."""
     from mrpatrol.sim.world import WorldMap
@@ -100,24 +120,16 @@ def solve(graph: PatrolGraph, events: Sequence[Any]) -> MapStates:
     return MapStates(graphs, dist, pred, np.array(changes, dtype=np.int64).reshape(-1, 4), ambiguous)
 
 
-#: the last few :func:`solve_local` results (the support check and the run solve the same)
-_LOCAL_MEMO: dict[Any, tuple[PatrolGraph, tuple[MapStates, np.ndarray]]] = {}
+#: the last few results of :func:`solve` and :func:`solve_local` (:func:`_memo`)
+_MEMO: dict[Any, tuple[PatrolGraph, Any]] = {}
 
 
 def solve_local(graph: PatrolGraph, events: Sequence[Any], shared: bool = False
                 ) -> tuple[MapStates, np.ndarray]:
-    """:func:`_solve_local`, kept for the last few (graph, map events) pairs: its pairwise
-    tie check is the costly part and every compiled run asks twice (support, then run)."""
-    key = (id(graph), tuple((e.kind, float(e.at), tuple(e.edge), float(getattr(e, "factor", 1.0)))
-                            for e in map_events(events)), bool(shared))
-    hit = _LOCAL_MEMO.get(key)
-    if hit is not None and hit[0] is graph:
-        return hit[1]
-    out = _solve_local(graph, events, shared)
-    if len(_LOCAL_MEMO) >= 4:
-        _LOCAL_MEMO.pop(next(iter(_LOCAL_MEMO)))
-    _LOCAL_MEMO[key] = (graph, out)
-    return out
+    """:func:`_solve_local`, kept for the last few (graph, map events) pairs (its pairwise
+    tie check is the costly part)."""
+    return _memo("shared" if shared else "local", graph, events,
+                 lambda g, ev: _solve_local(g, ev, shared))
 
 
 def _solve_local(graph: PatrolGraph, events: Sequence[Any], shared: bool

@@ -2,10 +2,11 @@
 
 Extends the differential test of tests/test_compiled_engine.py: hypothesis-generated
 scenarios (its maps, teams, seeds, loss, range, delay, strategies and parameters) with
-robots joining, robots failing with and without a sign-off, attrition, and the realism
-radio models ``gilbert_elliott``, ``path_loss`` and (on the paper maps, whose floor plans
-it reads) ``line_of_sight``; every Trace array, the open-world
-fields and the radio model's counts must be those of the Python engine.
+robots joining, robots failing with and without a sign-off, attrition, map events (close,
+open, slow) under global, local and shared knowledge for MNS, SUNS, CR, SEBS and the random walk,
+and the realism radio models ``gilbert_elliott``, ``path_loss`` and (on the paper maps, whose
+floor plans it reads) ``line_of_sight``; every Trace array, the open-world fields and the radio
+model's counts must be those of the Python engine.
 """
 
 from __future__ import annotations
@@ -23,10 +24,11 @@ import mrpatrol
 from mrpatrol import generators
 from mrpatrol.errors import ConfigError
 from mrpatrol.sim.compiled import unsupported_reason
+from mrpatrol.sim.compiled.support import MAP_EVENT_STRATEGIES
 from mrpatrol.sim.events import prepare_events
 from mrpatrol.strategies.registry import get_strategy
 from tests.conftest import WEIGHTS, map_path, need
-from tests.test_compiled_engine import _graph, assert_same_trace, run_both, scenarios
+from tests.test_compiled_engine import COMPILED, _graph, assert_same_trace, run_both, scenarios
 
 pytest.importorskip("numba")
 
@@ -42,11 +44,14 @@ RADIO_PARAMS = {"gilbert_elliott": GE_PARAMS, "path_loss": PL_PARAMS, "line_of_s
 
 
 @st.composite
-def open_world(draw: Any, maps: tuple[str, ...],
+def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = COMPILED,
+               min_map_events: int = 0, knowledge: Any = None,
                radios: tuple[str, ...] = ("gilbert_elliott", "path_loss", "path_loss")) -> dict[str, Any]:
-    """A scenario of tests/test_compiled_engine.py with joins, sign-offs and a radio model
-    (one of ``radios``; ``line_of_sight`` needs maps with a floor plan)."""
-    kw = draw(scenarios(maps))
+    """A scenario of tests/test_compiled_engine.py with joins, sign-offs, map events (at least
+    ``min_map_events`` closures; ``graph_knowledge`` drawn, or ``knowledge``: a value or a
+    strategy to draw it from) and a radio model (one of ``radios``; ``line_of_sight`` needs
+    maps with a floor plan)."""
+    kw = draw(scenarios(maps, strategies))
     joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
     fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
                           unique_by=lambda x: x[0]))
@@ -55,9 +60,9 @@ def open_world(draw: Any, maps: tuple[str, ...],
     if not fails and draw(st.booleans()):
         events.append({"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0],
                        "announce": draw(st.booleans())})
-    if kw["strategy"] in ("cr", "random", "sebs"):  # map events (global knowledge)
+    if kw["strategy"] in MAP_EVENT_STRATEGIES:  # map events (global knowledge)
         for i, at, reopen in draw(st.lists(st.tuples(st.integers(0, 99), TIMES, st.sampled_from(
-                [None, 0.5, 30.0])), max_size=3, unique_by=lambda x: x[0])):
+                [None, 0.5, 30.0])), min_size=min_map_events, max_size=3, unique_by=lambda x: x[0])):
             events.append({"kind": "close", "at": at, "edge": i})
             if reopen is not None:
                 events.append({"kind": "open", "at": at + reopen, "edge": i})
@@ -66,6 +71,10 @@ def open_world(draw: Any, maps: tuple[str, ...],
             events.append({"kind": "slow", "at": at, "edge": i, "factor": f})
     kw["events"] = events
     kw["joins"] = bool(joins)
+    if any("edge" in e for e in events):
+        if knowledge is None:
+            knowledge = st.sampled_from(["global", "local", "shared"])
+        kw["graph_knowledge"] = draw(knowledge) if isinstance(knowledge, st.SearchStrategy) else knowledge
     if not any("edge" in e for e in events):  # radio models (joiners too; not with map events)
         comm = draw(st.sampled_from(["ideal", *radios]))
         if comm != "ideal":
@@ -95,8 +104,10 @@ def _check(kw: dict[str, Any]) -> None:
     sc = mrpatrol.Scenario(map="x", **{k: v for k, v in kw.items() if k in mrpatrol.Scenario.model_fields},
                            params={k: v for k, v in kw.items() if k not in mrpatrol.Scenario.model_fields})
     why = unsupported_reason(sc, graph, get_strategy(kw["strategy"]))
-    # ties: the engine's own solve order decides those
-    assume(why is None or "ties" not in why)
+    # ties: the engine's own solve order decides those; local knowledge combines at most
+    # MAX_LOCAL_STATES map states
+    skip = ("ties", "too many map states")
+    assume(why is None or not any(w in why for w in skip))
     py, co = run_both(graph, **kw)
     assert_same_trace(py.trace, co.trace, what)
     assert py.trace.realism == co.trace.realism, \
@@ -114,10 +125,115 @@ def test_open_world_and_radio_equal_python_on_generated_maps(kw: dict[str, Any])
 @settings(max_examples=14, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                    HealthCheck.filter_too_much])
 @given(open_world(("DIAG_floor1", "example", "cumberland"),
-                  ("gilbert_elliott", "path_loss", "line_of_sight", "line_of_sight")))
+                  radios=("gilbert_elliott", "path_loss", "line_of_sight", "line_of_sight")))
 def test_open_world_and_radio_equal_python_on_the_paper_maps(kw: dict[str, Any]) -> None:
     need(WEIGHTS)
     _check(kw)
+
+
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("grid", "cycle", "random", "detour", "irregular"), ("mns", "suns"), min_map_events=1))
+def test_mns_and_suns_on_a_changing_map_equal_python(kw: dict[str, Any]) -> None:
+    """MNS and SUNS with closures, reopenings and slow-downs (global knowledge), with the
+    drawn loss, range, delay, fails, sign-offs and joins: the views' neighbour and two-hop
+    distances, edge features, δ, intention expiry and the masked long-range step."""
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.filter_too_much])
+@given(open_world(("DIAG_floor1", "example", "cumberland"), ("mns", "suns"), min_map_events=1))
+def test_mns_and_suns_on_a_changing_paper_map_equal_python(kw: dict[str, Any]) -> None:
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("grid", "cycle", "random", "detour", "irregular"), MAP_EVENT_STRATEGIES, min_map_events=1,
+                  knowledge="local"))
+def test_local_knowledge_equals_python(kw: dict[str, Any]) -> None:
+    """``graph_knowledge="local"``: each robot's own map state (learnt at departures), its
+    routes, decisions, SEBS's rule, the neural tables and expiry on it."""
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.filter_too_much])
+@given(open_world(("grid", "cycle", "random", "detour", "irregular"), MAP_EVENT_STRATEGIES, min_map_events=1,
+                  knowledge="shared"))
+def test_shared_knowledge_equals_python(kw: dict[str, Any]) -> None:
+    """``graph_knowledge="shared"``: as local, and a robot that sees a change tells the
+    others in a ``map`` message through the comm model (loss, range, delay, counted); a
+    receiver adopts what is newer than what it knows."""
+    need(WEIGHTS)
+    _check(kw)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.filter_too_much])
+@given(open_world(("DIAG_floor1", "example", "cumberland"), MAP_EVENT_STRATEGIES, min_map_events=1,
+                  knowledge=st.sampled_from(["local", "shared"])))
+def test_local_and_shared_knowledge_on_the_paper_maps_equal_python(kw: dict[str, Any]) -> None:
+    need(WEIGHTS)
+    _check(kw)
+
+
+@pytest.mark.parametrize("strategy", ["mns", "suns"])
+def test_neural_robots_on_a_map_that_cuts_a_vertex_off(strategy: str) -> None:
+    """A vertex cut off (both its edges closed) and reopened, a slowed edge, a robot that
+    joins on the cut map: the lone robot's long-range step masks the unreachable vertex,
+    δ of the joiner and of ``distance_norm="current"`` leaves it out, expiry reads the
+    announced edges on the view (closed: the view's distance)."""
+    g = generators.cycle(6, 4.0)
+    events = [{"kind": "close", "at": 2.0, "edge": [0, 1]}, {"kind": "close", "at": 2.0, "edge": [0, 5]},
+              {"kind": "slow", "at": 3.0, "edge": [2, 3], "factor": 4.0},
+              {"kind": "open", "at": 60.0, "edge": [0, 1]}]
+    joined = [*events, {"kind": "join", "at": 30.0, "vertex": 4}]
+    w = str(need(WEIGHTS))
+    for extra in ({"n_agents": 1, "starts": [2]},
+                  {"n_agents": 1, "starts": [2], "events": joined, "distance_norm": "current"},
+                  {"n_agents": 3, "starts": [0, 1, 3], "intent_ttl": 0.3, "delay": 0.5},
+                  {"n_agents": 3, "long_range": "no_intentions", "loss": 0.5, "events": joined}):
+        kw = dict(strategy=strategy, duration=200.0, seed=4, weights=w, **{"events": events, **extra})
+        py, co = run_both(g, **kw)
+        tr = py.trace
+        cut = (tr.visit_time > 3.0) & (tr.visit_time < 60.0) & (tr.visit_agent != 0)
+        assert len(set(tr.visit_vertex[cut].tolist())) >= 2 or extra["n_agents"] == 1, \
+            f"{strategy} {extra}: the robots away from vertex 0 should keep patrolling"
+        assert_same_trace(py.trace, co.trace, f"{strategy} {extra} on a cycle with a vertex cut off")
+
+
+@pytest.mark.parametrize("strategy", ["cr", "sebs", "mns", "suns"])
+def test_robots_learn_a_change_where_they_see_it(strategy: str) -> None:
+    """``graph_knowledge="local"``: each robot routes and decides on its own map until it
+    departs from an endpoint of a changed edge (a run that differs from the global one);
+    ``"shared"``: it also tells the others (more messages)."""
+    g = generators.grid(4, 4, 3.0)
+    events = [{"kind": "close", "at": 10.0, "edge": [5, 6]}, {"kind": "slow", "at": 20.0, "edge": [9, 10],
+                                                              "factor": 5.0},
+              {"kind": "close", "at": 30.0, "edge": [1, 2]}, {"kind": "open", "at": 150.0, "edge": [5, 6]},
+              {"kind": "join", "at": 40.0, "vertex": 15}]
+    extra = {"weights": str(need(WEIGHTS))} if strategy in ("mns", "suns") else {}
+    for more in ({}, {"intent_ttl": 2.0, "delay": 0.5, "loss": 0.3}, {"n_agents": 1}):
+        if strategy == "cr" and "intent_ttl" in more:
+            more = {"delay": 0.5, "loss": 0.3}
+        kw = {"strategy": strategy, "duration": 400.0, "seed": 5, "events": events, "n_agents": 3, **extra,
+              **more}
+        for knowledge in ("local", "shared"):
+            py, co = run_both(g, graph_knowledge=knowledge, **kw)
+            assert_same_trace(py.trace, co.trace, f"{strategy} {more} with {knowledge} knowledge")
+        local = mrpatrol.simulate(g, engine="python", graph_knowledge="local", **kw)
+        if strategy == "cr":  # CR sends nothing: the shared run's messages are map messages
+            assert local.trace.messages_sent.sum() == 0 < py.trace.messages_sent.sum(), \
+                f"{more}: CR robots that share what they see should send map messages"
+        glob = mrpatrol.simulate(g, engine="compiled", graph_knowledge="global", **kw)
+        assert not (np.array_equal(glob.trace.visit_time, local.trace.visit_time)
+                    and np.array_equal(glob.trace.visit_vertex, local.trace.visit_vertex)), \
+            f"{strategy} {more}: local knowledge should change the run"
 
 
 def test_a_lone_mns_robot_hears_a_joiner() -> None:
@@ -222,9 +338,10 @@ def test_hypot_and_gauss_replay_cpython() -> None:
 
 @pytest.mark.parametrize(("extra", "reason"), [
     ({"comm": "line_of_sight", "comm_params": {"sample_cells": 300.0}}, "sample_cells"),
-    ({"strategy": "mns", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
-    ({"events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}], "graph_knowledge": "shared"},
-     "graph_knowledge"),
+    ({"strategy": "cbls", "events": [{"kind": "close", "at": 50.0, "edge": [0, 1]}]}, "map events"),
+    ({"graph_knowledge": "local", "events": [
+        {"kind": "slow", "at": float(i), "edge": [0, 1], "factor": 2.0 + i} for i in range(17)]},
+     "too many map states"),
     ({"comm": "path_loss", "events": [{"kind": "open", "at": 50.0, "edge": [0, 1]},
                                       {"kind": "close", "at": 5.0, "edge": [0, 1]}]}, "comm model"),
     ({"strategy": "dtap", "events": [{"kind": "join", "at": 5.0, "vertex": 1}]}, "DTAP with world event"),

@@ -124,14 +124,16 @@ def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
 def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
         two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
         fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i, ms_indptr, ms_off,
-        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, cap):
+        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges, cap):
     """Run one scenario; returns the visit, leg and message-count arrays of its Trace.
 
     World events (:mod:`.world`): ``fail_t``, ``ev_kind``, ``fail_r`` (time, kind, robot or
     join vertex) in application order; the robots that join get ids from ``len(starts)``
     and rows of ``pcg`` after the initial team's. Radio model: :mod:`.radio`. Map events:
-    the ``ms_*`` arrays of :mod:`.mapstates` (then ``indptr``, ``indices``, ``lengths`` and
-    ``den`` are working copies the kernel overwrites with each state's)."""
+    the ``ms_*`` arrays of :mod:`.mapstates` (then ``indptr``, ``indices``, ``lengths``,
+    ``den`` and the neural tables are working copies the kernel overwrites with each
+    state's); ``ms_edges`` not empty: ``graph_knowledge="local"`` (each robot knows its own
+    map state, learnt at departures, and its state is loaded before its callbacks)."""
     n = len(indptr) - 1
     k0 = len(starts)  # the initial team
     k = k0  # every robot of the run: the initial team and those that join
@@ -240,17 +242,14 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     seq = np.int64(1)  # the start event took 1
 
     changed = False  # has the map changed (OpenWorld._motion, the closed-vertex guard)
-    cur = 0  # the current map state
-    for a in range(k0):  # on_start
-        if neural:
-            inv_delta[a] = 1.0 / ecc[starts[a]]
-        elif code == SEBS:
-            v0 = starts[a]
-            last[a, v0] = last[a, v0] if last[a, v0] >= START_BIAS else START_BIAS
-            amin[a] = -1
-        elif cbls:  # CBLS.on_start
-            last[a, starts[a]] = START_BIAS
-            ccount[a, starts[a]] = 1
+    cur = 0  # the true map state
+    local = len(ms_edges) > 0  # each robot's own map state (graph_knowledge="local" or "shared")
+    share = local and ms_edges[0, 4] != 0  # graph_knowledge="shared": map messages
+    reset_expiry = has_ttl and (code == SEBS or neural)  # a new map: IntentExpiry.set_graph
+    hop_len = 0.0  # a changed map: the length of the edge a robot departs along
+    known = np.zeros(k if local else 0, dtype=np.int64)
+    seen = np.full((k if share else 0, len(ms_edges)), -1.0)  # when each edge's known state was seen
+    loaded = 0  # the map state in the working arrays
     n_events = -1  # the start counts as a pass through the loop below with a = -1
     t = 0.0
     a = -1
@@ -268,12 +267,12 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     M.slots_to_vertices(sarc, indptr)
                 changed = True
                 cur = map_i[r, 0]
-                M.load_state(cur, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths,
-                             ms_den)
-                bound = ms_par[cur, 0]
-                if code == SEBS:
-                    g1, g2, logk = ms_par[cur, 1], ms_par[cur, 2], ms_par[cur, 3]
-                    if has_ttl:
+                if not local:  # global: every robot's map is the true one, told at once (on_graph_change)
+                    loaded = cur
+                    bound, g1, g2, logk = M.use_state(
+                        cur, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                        two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
+                    if reset_expiry:
                         for b in range(k):  # IntentExpiry.set_graph
                             next_check[b] = -np.inf
                 if map_i[r, 1]:  # a close: robots on the edge turn back
@@ -295,6 +294,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             # a robot joins (OpenWorld._join): its visit, on_start, then its first decision
             a, v, t = kcur, r, te
             kcur += 1
+            if local and loaded != 0:  # a joiner knows the map itself
+                loaded = 0
+                bound, g1, g2, logk = M.use_state(
+                    0, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                    two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
             goal[a] = v
             leg[a, 0], leg[a, 1] = t, t
             leg[a, 2], leg[a, 3] = positions[v, 0], positions[v, 1]
@@ -321,6 +325,23 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         vt, va, vv, vg = _grow_f(vt, nv), _grow_f(va, nv), _grow_f(vv, nv), _grow_f(vg, nv)
                     vt[nv], va[nv], vv[nv], vg[nv] = 0.0, a, starts[a], True
                     nv += 1
+                if local and loaded != 0:  # the team knows the map itself (a joiner at 0 may have learnt)
+                    loaded = 0
+                    bound, g1, g2, logk = M.use_state(
+                        0, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                        two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
+                for a in range(k0):  # on_start (after the world events at 0: δ on the map then)
+                    if not alive[a]:
+                        continue
+                    if neural:
+                        inv_delta[a] = 1.0 / ecc[starts[a]]
+                    elif code == SEBS:
+                        v0 = starts[a]
+                        last[a, v0] = last[a, v0] if last[a, v0] >= START_BIAS else START_BIAS
+                        amin[a] = -1
+                    elif cbls:  # CBLS.on_start
+                        last[a, starts[a]] = START_BIAS
+                        ccount[a, starts[a]] = 1
             if start_i >= k0:
                 n_events = 0
                 continue
@@ -342,6 +363,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             if (key >> 61) == DELIVER:
                 s = msg[payload, 0]
                 delivered[s] += 1
+                if msg[payload, 1] == -2:  # a map message (shared knowledge): never in the inbox
+                    if M.hear_row(a, msg, payload, known, seen, ms_edges) and reset_expiry:
+                        next_check[a] = -np.inf
+                    continue
                 if lone:
                     heard[a] = True
                 if msg[payload, 1] < 0:  # a sign-off: nothing to apply
@@ -373,6 +398,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 D.visit(last, amin, link, lru, a, v, t)
         else:  # on_arrival
             send = False
+            if local and loaded != known[a]:  # decisions on its own map (routes: mapkernel.hop)
+                loaded = known[a]
+                bound, g1, g2, logk = M.use_state(
+                    loaded, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                    two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
             if changed and indptr[v + 1] == indptr[v]:  # a closed vertex: wait (OpenWorld._guard)
                 nxt = v
             elif code == RANDOM:
@@ -388,8 +418,8 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                     D.visit(last, amin, link, lru, a, v, t)
                 if has_ttl:
                     if changed:
-                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, ms_dist[cur],
-                                 ttl, bound, speed, a, t)
+                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths,
+                                 ms_dist[loaded], ttl, bound, speed, a, t)
                     else:
                         D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 if cbls:
@@ -405,7 +435,11 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                 if norm_current:
                     inv_delta[a] = 1.0 / ecc[v]
                 if has_ttl and t > next_check[a]:
-                    D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
+                    if changed:
+                        M.expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths,
+                                 ms_dist[loaded], ttl, bound, speed, a, t)
+                    else:
+                        D.expire(intent, cnt, deliv, sarc, next_check, lengths, ttl, bound, speed, a, t)
                 imax = t - D.oldest_visit(last, amin, link, lru, a)
                 inv_imax = 1.0 / imax if imax > 0 else 1.0
                 if lone and heard[a]:
@@ -418,16 +452,18 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         if i != a and intent[a, i] >= 0:
                             go_long = False
                             break
-                if vns:
+                if go_long:  # the distances of the map the robot knows
+                    dist_now = ms_dist[loaded] if changed else dmat
+                if vns:  # (VNS with map events runs on the Python engine: the static map)
                     nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, v, t, inv_imax,
                                    inv_delta[a], penalty, vslack, speed, indptr, indices, lengths, nbdist,
                                    dmat, neurons, team)
                 elif go_long and is_suns:
-                    nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, indptr, indices,
-                                            nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
+                    nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dist_now, changed, indptr,
+                                            indices, nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
                 elif go_long:
-                    nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dmat, neurons, act,
-                                           indptr, indices, nbdist)
+                    nxt = D.mns_long_range(last, a, v, t, inv_imax, inv_delta[a], dist_now, changed, neurons,
+                                           act, indptr, indices, nbdist)
                 else:
                     nxt = D.neural_local(is_suns, last, cnt, a, v, t, inv_imax, inv_delta[a], penalty,
                                          indptr, indices, nbdist, neurons, act, f1, f2, c0, c1, slope,
@@ -516,16 +552,33 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                             hsize += 1
                         nm += 1
         # ------------------------------------------------ depart (Engine._motion)
+        if local and changed:  # OpenWorld._learn: the edges at v as they are, then on_graph_change
+            s_new, mask = M.learn(known[a], cur, v, ms_edges)
+            if s_new != known[a]:
+                if share:  # it tells the others what it saw
+                    for e in range(len(ms_edges)):
+                        if (mask >> e) & 1:
+                            seen[a, e] = t
+                    ht, hk, hp, hsize, msg, nm, seq = M.share(
+                        a, t, s_new, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range,
+                        range2, leg, loss, per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n,
+                        delay, ht, hk, hp, hsize, msg, nm, seq, known, seen, ms_edges, next_check,
+                        reset_expiry)
+                    mcap = len(msg)
+                known[a] = s_new  # loaded before its next callback
+                if reset_expiry:
+                    next_check[a] = -np.inf  # IntentExpiry.set_graph
         gl = goal[a]
         seq += 1
         arc = -1
         if gl != v:
             if changed:  # OpenWorld._motion: the view's next hop, or wait when unreachable
-                nxt = ms_nh[cur, v, gl]
-                if nxt >= 0:
-                    arc = _arc(v, nxt, indptr, indices)
-                if arc < 0:
+                nxt, hop_len = M.hop(known[a] if local else cur, v, gl, ms_nh, ms_indptr, ms_off, ms_indices,
+                                     ms_lengths)
+                if hop_len < 0.0:
                     goal[a] = v
+                else:
+                    arc = 0  # not an arc of the working arrays: the length is hop_len
             else:
                 nxt, arc = next_step(v, gl, indptr, indices, direct, hop_keys, hop_vals, n)
         if arc < 0:  # wait STAY_SECONDS
@@ -534,7 +587,7 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             push(ht, hk, hp, hsize, t + STAY_SECONDS, make_key(ARRIVE, a, seq), v)
             hsize += 1
             continue
-        t1 = t + lengths[arc] / speed
+        t1 = t + (hop_len if changed else lengths[arc]) / speed
         if hsize == len(ht):
             ht, hk, hp = grow(ht, hk, hp, hsize)
         push(ht, hk, hp, hsize, t1, make_key(ARRIVE, a, seq), nxt)

@@ -13,7 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
-from mrpatrol.sim.compiled.heap import ARRIVE, grow, heapify, make_key, push
+from mrpatrol.sim.compiled.bus import filter_copies, grow_msg, recipients
+from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, heapify, make_key, push
 
 
 @njit(cache=True, nogil=True)
@@ -129,3 +130,148 @@ def expire(intent, cnt, deliv, sarc, next_check, indptr, indices, lengths, dist,
                 intent[a, s] = -1
                 deliv[a, s] = np.inf
     next_check[a] = -np.inf
+
+
+@njit(cache=True, nogil=True)
+def load_neural(dist, par, indptr, indices, lengths, nbdist, two_off, two_d, efeat, ecc):
+    """MNS's and SUNS's tables of the map state just loaded (its CSR is in ``indptr``,
+    ``indices``, ``lengths``; ``dist`` its distances, ``par`` its row of ``ms_par``), as the
+    strategies rebuild them in ``on_graph_change`` (dense maps: every distance is a row
+    entry of the view's matrix):
+
+    * ``nbdist``: ``LocalViews.neighbour_distances``, D(c, w) per arc c→w;
+    * SUNS (``efeat`` not empty): ``LocalViews.two_hop``'s ``two_off``/``two_d`` (D(c, j)
+      for each arc i→j of each arc c→i, laid out as :func:`.pack.graph_arrays` does) and
+      the edge features ``lengths / mean edge length``;
+    * ``ecc``: :func:`~mrpatrol.strategies.open_world.finite_eccentricity` of every vertex
+      (δ of a robot that joins, and of ``distance_norm="current"``; on a connected view it
+      is ``paths.eccentricity``, what a robot that never saw a change uses).
+    """
+    n = len(indptr) - 1
+    for c in range(n):
+        for p in range(indptr[c], indptr[c + 1]):
+            nbdist[p] = dist[c, indices[p]]
+    if len(efeat):
+        two_off[0] = 0
+        for p in range(indptr[n]):
+            w = indices[p]
+            two_off[p + 1] = two_off[p] + indptr[w + 1] - indptr[w]
+        for c in range(n):
+            for p in range(indptr[c], indptr[c + 1]):
+                w = indices[p]
+                base = two_off[p] - indptr[w]
+                for q in range(indptr[w], indptr[w + 1]):
+                    two_d[base + q] = dist[c, indices[q]]
+        mean_edge = par[4]
+        for p in range(indptr[n]):
+            efeat[p] = lengths[p] / mean_edge
+    for v in range(len(ecc)):
+        ecc[v] = par[5 + v]
+
+
+@njit(cache=True, nogil=True)
+def use_state(s, sebs, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off, two_d, efeat, ecc,
+              ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par):
+    """Load map state ``s`` (its CSR, SEBS's denominators, the neural tables when there are
+    any); returns its expiry bound and SEBS's ``G1, G2, log scale`` (the arguments' for other
+    strategies)."""
+    load_state(s, indptr, indices, lengths, den, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den)
+    if len(nbdist) and len(ecc):  # MNS or SUNS (only they have eccentricities)
+        load_neural(ms_dist[s], ms_par[s], indptr, indices, lengths, nbdist, two_off, two_d, efeat, ecc)
+    if sebs:
+        return ms_par[s, 0], ms_par[s, 1], ms_par[s, 2], ms_par[s, 3]
+    return ms_par[s, 0], g1, g2, logk
+
+
+@njit(cache=True, nogil=True)
+def learn(known, true, v, ms_edges):
+    """``OpenWorld._learn`` under local knowledge: the map state a robot that knows state
+    ``known`` knows once it saw the true state (``true``) of the changed edges at ``v``
+    (``ms_edges``: ``(u, v, radix, count, shared)`` per changed edge,
+    :func:`.mapstates.solve_local`), and the bit mask of the edges it learnt."""
+    s = known
+    mask = 0
+    for e in range(ms_edges.shape[0]):
+        if ms_edges[e, 0] == v or ms_edges[e, 1] == v:
+            radix, count = ms_edges[e, 2], ms_edges[e, 3]
+            mine, seen = (s // radix) % count, (true // radix) % count
+            if mine != seen:
+                s += (seen - mine) * radix
+                mask |= 1 << e
+    return s, mask
+
+
+@njit(cache=True, nogil=True)
+def hear(b, state, mask, t_obs, known, seen, ms_edges):
+    """``OpenWorld._hear``: robot ``b`` adopts the edge states of a ``map`` message (the
+    edges in ``mask``, as they are in map state ``state``, observed at ``t_obs``) that are
+    newer than what it knows of them. True if its map changed (``on_graph_change``)."""
+    s = known[b]
+    for e in range(ms_edges.shape[0]):
+        if (mask >> e) & 1 and t_obs > seen[b, e]:
+            seen[b, e] = t_obs
+            radix, count = ms_edges[e, 2], ms_edges[e, 3]
+            s += ((state // radix) % count - (s // radix) % count) * radix
+    changed = s != known[b]
+    known[b] = s
+    return changed
+
+
+@njit(cache=True, nogil=True)
+def hear_row(b, msg, row, known, seen, ms_edges):
+    """:func:`hear` of the delayed ``map`` message in row ``row`` of the message table
+    (``(sender, -2, state | mask << 32, bits of the send time)``, :func:`share`)."""
+    t_obs = np.array([msg[row, 3]]).view(np.float64)[0]
+    return hear(b, msg[row, 2] & 0xFFFFFFFF, msg[row, 2] >> 32, t_obs, known, seen, ms_edges)
+
+
+@njit(cache=True, nogil=True)
+def share(a, t, state, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range, range2, leg,
+          loss, per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n, delay, ht, hk, hp, hsize, msg,
+          nm, seq, known, seen, ms_edges, next_check, reset):
+    """Robot ``a``'s ``map`` broadcast at ``t`` under ``graph_knowledge="shared"`` (what it
+    just saw: the edges in ``mask`` as they are in ``state``), through the comm model like
+    any message; delivered at once (:func:`hear`, and ``next_check`` of a receiver whose map
+    changed is reset when ``reset``) or scheduled as a row ``(a, -2, state | mask << 32,
+    bits of t)`` of the delayed messages (:func:`hear_row`). Returns the heap, its size, the
+    message table, its rows and ``seq``."""
+    sent[a] += 1
+    nr = recipients(a, kcur, alive, rbuf)
+    lost[a] += ndead
+    if not ideal:
+        nr = filter_copies(a, t, rbuf, nr, lost, has_range, range2, leg, loss, per_message, mt,
+                           radio_i, radio_f, radio_mt, radio_gs, radio_n)
+    if delay == 0.0:
+        delivered[a] += nr
+        for i in range(nr):
+            if hear(rbuf[i], state, mask, t, known, seen, ms_edges) and reset:
+                next_check[rbuf[i]] = -np.inf
+        return ht, hk, hp, hsize, msg, nm, seq
+    if nr == 0:
+        return ht, hk, hp, hsize, msg, nm, seq
+    if nm == len(msg):
+        msg = grow_msg(msg, nm)
+    msg[nm, 0], msg[nm, 1], msg[nm, 2] = a, -2, state | (mask << 32)
+    msg[nm, 3] = np.array([t]).view(np.int64)[0]
+    for i in range(nr):
+        seq += 1
+        if hsize == len(ht):
+            ht, hk, hp = grow(ht, hk, hp, hsize)
+        push(ht, hk, hp, hsize, t + delay, make_key(DELIVER, rbuf[i], seq), nm)
+        hsize += 1
+    return ht, hk, hp, hsize, msg, nm + 1, seq
+
+
+@njit(cache=True, nogil=True)
+def hop(s, v, gl, ms_nh, ms_indptr, ms_off, ms_indices, ms_lengths):
+    """``OpenWorld._motion`` on map state ``s``: the next vertex from ``v`` towards ``gl``
+    and the length of the edge to it, or a negative length when ``gl`` is unreachable (the
+    robot waits). The robot knows the edges at ``v`` as they are, so its map's length is
+    the true one."""
+    nxt = ms_nh[s, v, gl]
+    if nxt >= 0:
+        lo = ms_off[s]
+        for p in range(lo + ms_indptr[s, v], lo + ms_indptr[s, v + 1]):
+            if ms_indices[p] == nxt:
+                return nxt, ms_lengths[p]
+    return nxt, -1.0

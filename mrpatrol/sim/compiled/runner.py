@@ -9,7 +9,7 @@ import numpy as np
 
 from mrpatrol.graph.core import PatrolGraph
 from mrpatrol.sim.compiled.kernel import run
-from mrpatrol.sim.compiled.mapstates import map_events, no_states, pack_states, solve
+from mrpatrol.sim.compiled.mapstates import map_events, no_states, pack_states, solve, solve_local
 from mrpatrol.sim.compiled.pack import pack
 from mrpatrol.sim.compiled.radio import radio_arrays, radio_stats
 from mrpatrol.sim.compiled.world import trace_fields, world_arrays
@@ -50,11 +50,14 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     if "nh" in net:  # VNS's path inference reads the map's next hops (state 0: the map itself)
         maps = (*maps[:6], net["nh"], *maps[7:])
     if map_events(events):  # the kernel overwrites these with each map state's: copies
-        maps = pack_states(solve(graph, events), scenario.strategy, params, scenario.n_agents,
-                           float(scenario.speed))
-        g = {**g, **{key: g[key].copy() for key in ("indptr", "indices", "lengths")}}
-        if "den" in net:
-            net = {**net, "den": net["den"].copy()}
+        if scenario.graph_knowledge in ("local", "shared"):
+            states, edges = solve_local(graph, events, scenario.graph_knowledge == "shared")
+        else:
+            states, edges = solve(graph, events), None
+        maps = pack_states(states, scenario.strategy, params, scenario.n_agents, float(scenario.speed), edges)
+        g = {**g, **{key: g[key].copy() for key in ("indptr", "indices", "lengths", "nbdist", "two_off",
+                                                    "two_d", "efeat")}}
+        net = {**net, **{key: net[key].copy() for key in ("den", "ecc") if key in net}}
     zeros2 = np.zeros((0, 0))
     out = run(p.code, g["indptr"], g["indices"], g["lengths"], g["positions"], g["nbdist"], g["direct"],
               g["hop_keys"], g["hop_vals"], g["dmat"], g["two_off"], g["two_d"], g["efeat"],

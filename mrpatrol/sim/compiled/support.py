@@ -9,11 +9,14 @@ dense-matrix limit, and ``long_range="never"`` of MNS, SUNS and VNS); loss per r
 or per message, range and delay; the radio models ``gilbert_elliott``, ``path_loss`` (on
 Python 3.11) and ``line_of_sight`` (``sample_cells`` ≤ 250) (``comm=``, with robots joining
 too); robots failing (``fail`` and ``attrition`` events, with or without ``announce``) and
-joining; map events under global knowledge for CR, SEBS and the random walk
-(:func:`_map_reason`; with the ideal radio). Everything else — a strategy registered by a
-third party or replaced under a built-in name, speed noise, other map events, any Scenario
-field this module does not know set away from its default (options added after it) — runs
-on the Python engine.
+joining; map events (close / open / slow) under every ``graph_knowledge`` (``"global"``,
+``"local"``, ``"shared"``) for MNS, SUNS, CR, SEBS and the random walk on maps up to 1,024
+vertices with the ideal radio (local and shared: at most
+:data:`~.mapstates.MAX_LOCAL_STATES` combinations of the changed edges' states;
+:func:`_map_reason`). Everything else — a strategy registered by a third party or replaced
+under a built-in name, speed noise, map events with CBLS, DTAP or VNS or with a radio
+model, any Scenario field this module does not know set away from its default (options
+added after it) — runs on the Python engine.
 """
 
 from __future__ import annotations
@@ -43,8 +46,8 @@ HANDLED_FIELDS = frozenset({
 })
 #: world events the kernel applies (:mod:`mrpatrol.sim.compiled.world`)
 COMPILED_EVENTS = ("fail", "attrition", "join", "close", "open", "slow")
-#: strategies that run map events compiled (their decisions read only the map's CSR)
-MAP_EVENT_STRATEGIES = ("random", "cr", "sebs")
+#: strategies that run map events compiled (each map state's tables: :mod:`.mapstates`)
+MAP_EVENT_STRATEGIES = ("random", "cr", "sebs", "mns", "suns")
 #: radio models the kernel replays (:mod:`mrpatrol.sim.compiled.radio`)
 COMPILED_COMM = ("ideal", "gilbert_elliott", "path_loss", "line_of_sight")
 #: strategy parameters the kernel implements, per strategy (any other must be at its default:
@@ -122,8 +125,7 @@ def _map_reason(scenario: Any, graph: PatrolGraph) -> str | None:
     if scenario.strategy not in MAP_EVENT_STRATEGIES:
         return (f"{what} with {scenario.strategy!r} are not compiled "
                 f"(compiled: {', '.join(MAP_EVENT_STRATEGIES)})")
-    if scenario.graph_knowledge != "global":
-        return f"{what} with graph_knowledge={scenario.graph_knowledge!r} are not compiled (only 'global')"
+    local = scenario.graph_knowledge in ("local", "shared")
     if scenario.comm != "ideal":
         return f"{what} with the comm model {scenario.comm!r} are not compiled"
     n = graph.n_vertices
@@ -132,9 +134,11 @@ def _map_reason(scenario: Any, graph: PatrolGraph) -> str | None:
     from mrpatrol.sim.events import prepare_events
 
     events = prepare_events(scenario.events, graph, scenario.n_agents, scenario.duration, scenario.seed)
-    if (1 + len(mapstates.map_events(events))) * n * n > mapstates.MAX_TABLE_ENTRIES:
+    count = mapstates.local_state_count(events) if local else 1 + len(mapstates.map_events(events))
+    if count * n * n > mapstates.MAX_TABLE_ENTRIES or (local and count > mapstates.MAX_LOCAL_STATES):
         return f"{what}: too many map states for the compiled tables"
-    if mapstates.solve(graph, events).ambiguous >= 0:
+    solved = mapstates.solve_local(graph, events)[0] if local else mapstates.solve(graph, events)
+    if solved.ambiguous >= 0:
         return (f"{what}: a map state's shortest-path ties depend on when the engine solves it "
                 "(ShortestPaths.derive), not compiled")
     return None

@@ -250,6 +250,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     known = np.zeros(k if local else 0, dtype=np.int64)
     seen = np.full((k if share else 0, len(ms_edges)), -1.0)  # when each edge's known state was seen
     loaded = 0  # the map state in the working arrays
+    if cbls:  # CBLS.on_start first: messages of a join at t = 0 reach its inbox, read after it
+        for a in range(k0):
+            last[a, starts[a]] = START_BIAS
+            ccount[a, starts[a]] = 1
     n_events = -1  # the start counts as a pass through the loop below with a = -1
     t = 0.0
     a = -1
@@ -339,9 +343,6 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
                         v0 = starts[a]
                         last[a, v0] = last[a, v0] if last[a, v0] >= START_BIAS else START_BIAS
                         amin[a] = -1
-                    elif cbls:  # CBLS.on_start
-                        last[a, starts[a]] = START_BIAS
-                        ccount[a, starts[a]] = 1
             if start_i >= k0:
                 n_events = 0
                 continue

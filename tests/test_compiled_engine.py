@@ -375,7 +375,7 @@ def test_compiled_idleness_matrix_equals_the_reference() -> None:
 
 def test_one_kernel_signature_for_every_run() -> None:
     """Every strategy, map and setting runs the same compiled kernel (compiled once)."""
-    from mrpatrol.sim.compiled.kernel import run
+    from mrpatrol.sim.compiled.kernel import run_full, run_static
 
     w = {"weights": str(need(WEIGHTS))}
     mrpatrol.simulate(generators.grid(3, 4, 3.0), strategy="cr", n_agents=2, duration=60.0, engine="compiled")
@@ -384,7 +384,9 @@ def test_one_kernel_signature_for_every_run() -> None:
     mrpatrol.simulate(detour_graph(2), strategy="mns", n_agents=1, duration=60.0, engine="compiled", **w)
     mrpatrol.simulate(generators.random_euclidean(2100, 2940, seed=1), strategy="sebs", n_agents=2,
                       duration=60.0, comm_range=5.0, loss=0.5, engine="compiled")
-    assert len(run.signatures) == 1, f"the kernel was compiled for {len(run.signatures)} signatures"
+    for kernel in (run_static, run_full):
+        n = len(kernel.signatures)
+        assert n <= 1, f"{kernel.__name__} was compiled for {n} signatures"
 
 
 def test_options_added_after_the_kernel_fall_back_to_python():

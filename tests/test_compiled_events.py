@@ -359,7 +359,7 @@ def test_what_still_falls_back_is_named(extra: dict[str, Any], reason: str) -> N
 
 
 def test_events_and_radio_models_use_the_one_kernel_signature() -> None:
-    from mrpatrol.sim.compiled.kernel import run
+    from mrpatrol.sim.compiled.kernel import run_full, run_static
 
     g = generators.grid(3, 4, 3.0)
     for extra in ({"comm": "gilbert_elliott"}, {"comm": "path_loss", "delay": 1.0},
@@ -367,4 +367,6 @@ def test_events_and_radio_models_use_the_one_kernel_signature() -> None:
                               {"kind": "fail", "at": 9.0, "robot": 0, "announce": True}]}):
         mrpatrol.simulate(g, strategy="sebs", n_agents=2, duration=60.0, engine="compiled", **extra)
     mrpatrol.simulate(g, strategy="cr", n_agents=2, duration=60.0, engine="compiled")
-    assert len(run.signatures) == 1, f"the kernel was compiled for {len(run.signatures)} signatures"
+    for kernel in (run_static, run_full):
+        n = len(kernel.signatures)
+        assert n <= 1, f"{kernel.__name__} was compiled for {n} signatures"

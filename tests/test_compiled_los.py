@@ -174,12 +174,14 @@ def test_numpy_and_numba_hypot_agree() -> None:
 
 
 def test_line_of_sight_uses_the_one_kernel_signature() -> None:
-    from mrpatrol.sim.compiled.kernel import run
+    from mrpatrol.sim.compiled.kernel import run_full, run_static
 
     g = mrpatrol.load_graph(map_path("example"))
     for comm in ("line_of_sight", "gilbert_elliott", "ideal"):
         mrpatrol.simulate(g, strategy="sebs", n_agents=2, duration=60.0, comm=comm, engine="compiled")
-    assert len(run.signatures) == 1, f"the kernel was compiled for {len(run.signatures)} signatures"
+    for kernel in (run_static, run_full):
+        n = len(kernel.signatures)
+        assert n <= 1, f"{kernel.__name__} was compiled for {n} signatures"
 
 
 def test_a_huge_sampling_spacing_falls_back() -> None:

@@ -240,12 +240,14 @@ def test_what_falls_back_is_named(graph: Any, fields: dict[str, Any], reason: st
 
 
 def test_vns_uses_the_one_kernel_signature() -> None:
-    from mrpatrol.sim.compiled.kernel import run
+    from mrpatrol.sim.compiled.kernel import run_full, run_static
 
     g = generators.grid(3, 4, 3.0)
     mrpatrol.simulate(g, strategy="vns", n_agents=3, duration=60.0, engine="compiled", loss=0.5)
     mrpatrol.simulate(g, strategy="cr", n_agents=2, duration=60.0, engine="compiled")
-    assert len(run.signatures) == 1, f"the kernel was compiled for {len(run.signatures)} signatures"
+    for kernel in (run_static, run_full):
+        n = len(kernel.signatures)
+        assert n <= 1, f"{kernel.__name__} was compiled for {n} signatures"
 
 
 def test_every_vns_parameter_is_compiled_or_named() -> None:

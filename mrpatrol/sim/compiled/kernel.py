@@ -13,7 +13,7 @@ to the current vertex waits :data:`~mrpatrol.sim.engine.STAY_SECONDS`.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import literally, njit
 
 from mrpatrol.sim.compiled import decide as D
 from mrpatrol.sim.compiled import decide_cbls as DC
@@ -120,12 +120,31 @@ def _fail(r, t, ht, hk, hp, hsize, msg, lost, le, lf, lt, lastleg):
     return j
 
 
+def kernel_variant(code: int, map_events: bool) -> int:
+    """The :func:`run` variant a scenario needs: 1 for VNS or map events, else 0.
+
+    Examples
+    --------
+    >>> kernel_variant(VNS, False), kernel_variant(VNS - 1, False), kernel_variant(VNS - 1, True)
+    (1, 0, 1)
+    """
+    return 1 if code == VNS or map_events else 0
+
+
 @njit(cache=True, nogil=True)
-def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
+def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
         two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
         fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i, ms_indptr, ms_off,
-        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges, cap):
+        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges, cap, variant):
     """Run one scenario; returns the visit, leg and message-count arrays of its Trace.
+
+    ``variant`` (:func:`kernel_variant`; a literal: :func:`run_static` / :func:`run_full` call
+    this with a constant, so numba compiles one body per value and prunes the branches on
+    it, and their callers' dispatch stays numba's fast path): 0 leaves out VNS and map
+    events — their code is pruned, so
+    static runs of the other strategies do not pay for it in machine-code size (loading the
+    cached code) or in the loop —, 1 has everything. Each compiles, and is cached, on its
+    first use.
 
     World events (:mod:`.world`): ``fail_t``, ``ev_kind``, ``fail_r`` (time, kind, robot or
     join vertex) in application order; the robots that join get ids from ``len(starts)``
@@ -149,7 +168,10 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
     ttl, bound, penalty = fpar[F_TTL], fpar[F_BOUND], fpar[F_PENALTY]
     g1, g2, logk = fpar[F_G1], fpar[F_G2], fpar[F_LOGK]
     c0, c1, slope, ob1, ob2 = fpar[F_C0], fpar[F_C1], fpar[F_SLOPE], fpar[F_OB1], fpar[F_OB2]
-    vns = code == VNS
+    literally(variant)  # compiled per value, each called with a constant by its wrapper
+    vns = False
+    if variant == 1:  # pruned in variant 0 (numba's dead-branch pruning on literal arguments)
+        vns = code == VNS
     neural = MNS <= code <= SUNS or vns  # MNS, SUNS or VNS
     cbls = code == CBLS
     messaging = neural or code == SEBS or cbls
@@ -243,7 +265,9 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
 
     changed = False  # has the map changed (OpenWorld._motion, the closed-vertex guard)
     cur = 0  # the true map state
-    local = len(ms_edges) > 0  # each robot's own map state (graph_knowledge="local" or "shared")
+    local = False  # each robot's own map state (graph_knowledge="local" or "shared")
+    if variant == 1:
+        local = len(ms_edges) > 0
     share = local and ms_edges[0, 4] != 0  # graph_knowledge="shared": map messages
     reset_expiry = has_ttl and (code == SEBS or neural)  # a new map: IntentExpiry.set_graph
     hop_len = 0.0  # a changed map: the length of the edge a robot departs along
@@ -266,24 +290,26 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             # a world event: before everything else of its instant (at 0: before the start)
             te, r, kind = fail_t[nf], fail_r[nf], ev_kind[nf]
             nf += 1
-            if kind == EV_MAP:  # OpenWorld._map_change under global knowledge
-                if not changed and has_ttl:
-                    M.slots_to_vertices(sarc, indptr)
-                changed = True
-                cur = map_i[r, 0]
-                if not local:  # global: every robot's map is the true one, told at once (on_graph_change)
-                    loaded = cur
-                    bound, g1, g2, logk = M.use_state(
-                        cur, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
-                        two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist, ms_par)
-                    if reset_expiry:
-                        for b in range(k):  # IntentExpiry.set_graph
-                            next_check[b] = -np.inf
-                if map_i[r, 1]:  # a close: robots on the edge turn back
-                    ht, hk, hp, hsize, seq = M.turn_back(
-                        te, map_i[r, 2], map_i[r, 3], kcur, alive, lastleg, ls, le, lf, lt, track_legs, leg,
-                        positions, ht, hk, hp, hsize, seq)
-                continue
+            if kind == EV_MAP:  # noqa: SIM102  (OpenWorld._map_change under global knowledge)
+                if variant == 1:  # a test of the literal alone: pruned in variant 0
+                    if not changed and has_ttl:
+                        M.slots_to_vertices(sarc, indptr)
+                    changed = True
+                    cur = map_i[r, 0]
+                    if not local:  # global: every robot's map is the true one, told at once
+                        loaded = cur
+                        bound, g1, g2, logk = M.use_state(
+                            cur, code == SEBS, g1, g2, logk, indptr, indices, lengths, den, nbdist, two_off,
+                            two_d, efeat, ecc, ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_dist,
+                            ms_par)
+                        if reset_expiry:
+                            for b in range(k):  # IntentExpiry.set_graph (on_graph_change)
+                                next_check[b] = -np.inf
+                    if map_i[r, 1]:  # a close: robots on the edge turn back
+                        ht, hk, hp, hsize, seq = M.turn_back(
+                            te, map_i[r, 2], map_i[r, 3], kcur, alive, lastleg, ls, le, lf, lt, track_legs,
+                            leg, positions, ht, hk, hp, hsize, seq)
+                    continue
             if kind != EV_JOIN:
                 if kind == EV_FAIL_ANNOUNCE:  # the sign-off: a "leaving" broadcast
                     ht, hk, hp, hsize, msg, nm, seq = sign_off(
@@ -605,3 +631,34 @@ def run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop
             leg[a, 4], leg[a, 5] = positions[nxt, 0], positions[nxt, 1]
     return (vt[:nv].copy(), va[:nv].copy(), vv[:nv].copy(), vg[:nv].copy(), la[:nl].copy(),
             ls[:nl].copy(), le[:nl].copy(), lf[:nl].copy(), lt[:nl].copy(), sent, delivered, lost)
+
+
+@njit(cache=True, nogil=True)
+def run_static(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
+        two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors, fail_t,
+        fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i, ms_indptr, ms_off,
+        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges, cap):
+    """:func:`_run` without VNS and map events (``variant`` 0)."""
+    return _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
+                two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
+                fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i,
+                ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges,
+                cap, 0)
+
+
+@njit(cache=True, nogil=True)
+def run_full(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
+        two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors, fail_t,
+        fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i, ms_indptr, ms_off,
+        ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges, cap):
+    """:func:`_run` with everything (``variant`` 1)."""
+    return _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, hop_vals, dmat,
+                two_off, two_d, efeat, starts, mt, pcg, fpar, ipar, neurons, f1, f2, ecc, den, factors,
+                fail_t, fail_r, ev_kind, radio_i, radio_f, radio_mt, radio_gs, radio_n, map_i,
+                ms_indptr, ms_off, ms_indices, ms_lengths, ms_den, ms_nh, ms_dist, ms_par, ms_edges,
+                cap, 1)
+
+
+def run(*args, variant: int):
+    """:func:`run_full` if ``variant`` (:func:`kernel_variant`) is 1, else :func:`run_static`."""
+    return (run_full if variant == 1 else run_static)(*args)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from mrpatrol.graph.core import PatrolGraph
-from mrpatrol.sim.compiled.kernel import run
+from mrpatrol.sim.compiled.kernel import kernel_variant, run
 from mrpatrol.sim.compiled.mapstates import map_events, no_states, pack_states, solve, solve_local
 from mrpatrol.sim.compiled.pack import pack
 from mrpatrol.sim.compiled.radio import radio_arrays, radio_stats
@@ -65,7 +65,8 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
               net.get("neurons", zeros2), net.get("f1", zeros2), net.get("f2", zeros2),
               net.get("ecc", np.zeros(0)), net.get("den", np.zeros(0)), net.get("factors", np.zeros(0)),
               ev_t, ev_arg, ev_kind, *radio, *maps,
-              _capacity(graph, scenario.n_agents + len(joins), scenario.duration, scenario.speed))
+              _capacity(graph, scenario.n_agents + len(joins), scenario.duration, scenario.speed),
+              variant=kernel_variant(p.code, bool(map_events(events))))
     return _trace(scenario, graph, starts, events, out, joins, radio[4])
 
 

@@ -216,6 +216,21 @@ def mlp3(rows, ob, s, a, b, e):
     return acc if acc > 0 else s * acc
 
 
+@njit(cache=True, nogil=True, inline="always")
+def toward(c, target, indptr, indices, nbdist, dmat):
+    """The neighbour w of ``c`` minimising ``D(c,w) + D(w,target)``, the first on ties: the
+    long-range step's move towards its target (``NeuralStrategy._long_range_step``; VNS's
+    cell step)."""
+    lo, hi = indptr[c], indptr[c + 1]
+    best = lo
+    best_c = 0.0
+    for p in range(lo, hi):
+        cost = nbdist[p] + dmat[target, indices[p]]
+        if p == lo or cost < best_c:
+            best, best_c = p, cost
+    return indices[best]
+
+
 @njit(cache=True, nogil=True)
 def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, masked, neurons, act, indptr, indices, nbdist):
     """``NeuralStrategy._long_range_step`` with MNS's vectorised utilities (dense graphs).
@@ -242,14 +257,7 @@ def mns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, masked, neurons, ac
             u = -np.inf
         if v == 0 or u > best_u:
             best_v, best_u = v, u
-    lo, hi = indptr[c], indptr[c + 1]
-    best = lo
-    best_c = 0.0
-    for p in range(lo, hi):
-        cost = nbdist[p] + dmat[best_v, indices[p]]
-        if p == lo or cost < best_c:
-            best, best_c = p, cost
-    return indices[best]
+    return toward(c, best_v, indptr, indices, nbdist, dmat)
 
 
 @njit(cache=True, nogil=True)
@@ -285,14 +293,7 @@ def suns_long_range(last, a, c, t, inv_imax, inv_delta, dmat, masked, indptr, in
             u = -np.inf
         if v == 0 or u > best_u:
             best_v, best_u = v, u
-    lo, hi = indptr[c], indptr[c + 1]
-    best = lo
-    best_c = 0.0
-    for p in range(lo, hi):
-        cost = nbdist[p] + dmat[best_v, indices[p]]
-        if p == lo or cost < best_c:
-            best, best_c = p, cost
-    return indices[best]
+    return toward(c, best_v, indptr, indices, nbdist, dmat)
 
 
 @njit(cache=True, nogil=True, inline="always")

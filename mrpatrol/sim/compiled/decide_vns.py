@@ -256,14 +256,7 @@ def cell_step(last, cnt, a, c, t, inv_imax, k, penalty, slack, stale, indptr, in
             u = unit(neurons, x, dmat[c, v] * k, _near(team[v], k))
             if target < 0 or u > best_u:
                 target, best_u = v, u
-    lo, hi = indptr[c], indptr[c + 1]
-    best = lo
-    best_c = 0.0
-    for p in range(lo, hi):
-        cost = nbdist[p] + dmat[target, indices[p]]
-        if p == lo or cost < best_c:
-            best, best_c = p, cost
-    return indices[best]
+    return D.toward(c, target, indptr, indices, nbdist, dmat)
 
 
 @njit(cache=True, nogil=True, _nrt=False)

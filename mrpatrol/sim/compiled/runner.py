@@ -49,7 +49,8 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     maps = no_states()
     if "nh" in net:  # VNS's path inference reads the map's next hops (state 0: the map itself)
         maps = (*maps[:6], net["nh"], *maps[7:])
-    if map_events(events):  # the kernel overwrites these with each map state's: copies
+    has_map = bool(map_events(events))
+    if has_map:  # the kernel overwrites these with each map state's: copies
         if scenario.graph_knowledge in ("local", "shared"):
             states, edges = solve_local(graph, events, scenario.graph_knowledge == "shared")
         else:
@@ -66,7 +67,7 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
               net.get("ecc", np.zeros(0)), net.get("den", np.zeros(0)), net.get("factors", np.zeros(0)),
               ev_t, ev_arg, ev_kind, *radio, *maps,
               _capacity(graph, scenario.n_agents + len(joins), scenario.duration, scenario.speed),
-              variant=kernel_variant(p.code, bool(map_events(events))))
+              variant=kernel_variant(p.code, has_map))
     return _trace(scenario, graph, starts, events, out, joins, radio[4])
 
 

@@ -144,7 +144,7 @@ def search_mns(start: MNSWeights | SUNWeights, ss: SearchSet, *, generations: in
     """CMA-ES over the weights of ``start`` (an MNS, or a SUN: then SUNS patrols); the
     best evaluated candidate wins."""
     try:
-        import cma
+        import cma  # noqa: F401  (here for the error message; cma_minimise uses it)
     except ImportError:  # pragma: no cover - the learn extra has it
         raise ConfigError("the MNS search needs the cma package: pip install 'mrpatrol[learn]'") \
             from None
@@ -154,19 +154,32 @@ def search_mns(start: MNSWeights | SUNWeights, ss: SearchSet, *, generations: in
     def decode(x: Sequence[float]) -> MNSWeights | SUNWeights:
         return sun_from_vector(x, start) if isinstance(start, SUNWeights) else from_vector(x)
 
+    return cma_minimise(x0, decode, lambda w: objective(w, ss), generations=generations, sigma=sigma,
+                        popsize=popsize, seed=seed, on_generation=on_generation, t0=t0)
+
+
+def cma_minimise(x0: np.ndarray, decode: Callable[[Sequence[float]], Any], score: Callable[[Any], float], *,
+                 generations: int, sigma: float, popsize: int | None, seed: int,
+                 on_generation: Callable[[dict[str, Any]], None] | None, t0: float) -> SearchResult:
+    """CMA-ES from ``x0`` (``cma`` imported by the caller, which names the missing extra):
+    ``score(decode(x))`` of each candidate, the best evaluated one wins (the start too).
+    The loop of :func:`search_mns` and :func:`mrpatrol.learn.vns_search.search_vns`; ``t0``
+    is when the caller started, for the history's seconds."""
+    import cma
+
     start_w = decode(x0)
-    best_w, best_s = start_w, objective(start_w, ss)
+    best_w, best_s = start_w, score(start_w)
     start_s, evals = best_s, 1
     opts: dict[str, Any] = {"seed": seed + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0,
                             "maxiter": generations}   # cma: seed 0 means "from the clock"
     if popsize is not None:
         opts["popsize"] = popsize
-    es = cma.CMAEvolutionStrategy(x0.tolist(), sigma, opts)
+    es = cma.CMAEvolutionStrategy(np.asarray(x0).tolist(), sigma, opts)
     history: list[dict[str, Any]] = []
     for gen in range(generations):
         xs = es.ask()
         cands = [decode(x) for x in xs]
-        scores = [objective(w, ss) for w in cands]
+        scores = [score(w) for w in cands]
         evals += len(cands)
         es.tell(xs, scores)
         i = int(np.argmin(scores))

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from mrpatrol.errors import ConfigError
-from mrpatrol.learn.mns_search import SEARCH_DIGITS, SearchResult, SearchSet
+from mrpatrol.learn.mns_search import SEARCH_DIGITS, SearchResult, SearchSet, cma_minimise
 from mrpatrol.models.vns_weights import VNSNeuron, VNSWeights
 from mrpatrol.sim.api import simulate
 
@@ -97,7 +97,7 @@ def search_vns(start: VNSWeights, ss: SearchSet, *, losses: tuple[float, ...] = 
     """CMA-ES over the VNS weights (only the :func:`to_vector` indices ``free``, default
     all), started from ``start``; the best evaluated candidate wins."""
     try:
-        import cma
+        import cma  # noqa: F401  (here for the error message; cma_minimise uses it)
     except ImportError:  # pragma: no cover - the learn extra has it
         raise ConfigError("the VNS search needs the cma package: pip install 'mrpatrol[learn]'") from None
     t0 = time.perf_counter()
@@ -111,29 +111,5 @@ def search_vns(start: VNSWeights, ss: SearchSet, *, losses: tuple[float, ...] = 
         v[idx] = x
         return from_vector(v)
 
-    x0 = full[idx]
-    best_w = decode(x0)
-    best_s = start_s = objective(best_w, ss, losses)
-    evals = 1
-    opts: dict[str, Any] = {"seed": seed + 1, "verbose": -9, "verb_log": 0, "verb_disp": 0,
-                            "maxiter": generations}
-    if popsize is not None:
-        opts["popsize"] = popsize
-    es = cma.CMAEvolutionStrategy(x0.tolist(), sigma, opts)
-    history: list[dict[str, Any]] = []
-    for gen in range(generations):
-        xs = es.ask()
-        cands = [decode(x) for x in xs]
-        scores = [objective(w, ss, losses) for w in cands]
-        evals += len(cands)
-        es.tell(xs, scores)
-        i = int(np.argmin(scores))
-        if scores[i] < best_s:
-            best_w, best_s = cands[i], scores[i]
-        rec = {"generation": gen + 1, "best": best_s, "generation_best": scores[i],
-               "generation_median": float(np.median(scores)), "sigma": float(es.sigma),
-               "evaluations": evals, "seconds": time.perf_counter() - t0}
-        history.append(rec)
-        if on_generation is not None:
-            on_generation(rec)
-    return SearchResult(best_w, best_s, start_s, evals, len(history), history, time.perf_counter() - t0)
+    return cma_minimise(full[idx], decode, lambda w: objective(w, ss, losses), generations=generations,
+                        sigma=sigma, popsize=popsize, seed=seed, on_generation=on_generation, t0=t0)

@@ -84,10 +84,12 @@ GOLDEN = {
     # vns (issue 14) was added after the rewrite: digests of its first version with the
     # packaged weights (mrpatrol/models/data/vns.json), pinning them too
     # VNS: the two lossy digests changed when a teammate unheard for δ of travel became
-    # "presumed gone" and the weights were refitted under that rule (issue 14, attrition)
+    # "presumed gone" and the weights were refitted under that rule (issue 14, attrition);
+    # pm_range_noise changed again with the poor-radio territories (comm range 7 m: a robot
+    # hears under a third of its teammates' announcements, VNS.poor_radio)
     "vns/grid/ideal/3/1": "16d7a701abe95bf4ffc19a55d35507336374aa425498c6afa891b72361cb6f03",
     "vns/irregular/loss_delay/4/2": "8114392af8180cfddd537c11794677701c9ca46ea49e2e2e109424d65375575f",
-    "vns/irregular/pm_range_noise/3/3": "4bc7b43238b332411e64e02871f4b407d6d410080a37d40ee955de604c909479",
+    "vns/irregular/pm_range_noise/3/3": "62c21624eb867716979d77e0888f459ec0ee94639c32683e9ead3353a6668722",
     "vns/grid/slow_range/2/4": "f99f24acc07e3f3157e3321a5cc39f3ff8d4490af532240b9e5fdf6d0e4fe5a6",
     "suns/DIAG_floor1/ideal/12/0": "d8763f8b511b23402e8f5f277076d63184ba80c32db227a8f36dc8d58e647558",
     "sebs/DIAG_floor1/loss_delay/12/0": "e449ef493446d4bd1b1307cf35bcdde4892065edc0c5853824989c76ae495df5",

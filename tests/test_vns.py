@@ -151,16 +151,19 @@ def test_the_shipped_weights_score_their_recorded_search_objective() -> None:
     assert got == meta["objective"], f"re-scored {got!r}, the file records {meta['objective']!r}"
 
 
-def test_a_team_robot_that_heard_nobody_uses_the_neighbour_rule() -> None:
-    """With every message lost a VNS robot of a team knows no teammate: its cell would be the
-    whole graph and the team would chase one idlest vertex, so it ranks its neighbours as
-    MNS does instead; in a team of 12 on DIAG_floor1 at loss 1 that was 1.77× MNS's idleness."""
+def test_a_team_robot_that_knows_no_teammates_goal_uses_the_neighbour_rule() -> None:
+    """A VNS robot of a team that heard teammates, but holds no goal of theirs now (their
+    intentions expired), knows no teammate: its cell would be the whole graph and the team
+    would chase one idlest vertex, so it ranks its neighbours as MNS does instead (in a team
+    of 12 on DIAG_floor1 at loss 1 the whole-graph cell was 1.77× MNS's idleness)."""
     from mrpatrol.strategies.neural import NeuralStrategy
 
     g = generators.grid(6, 6, 5.0)
     rng = np.random.default_rng(0)
     r = VNS(0, g, 4, np.random.default_rng(1))
     r.on_start(14, 0.0)
+    r._last_heard[1] = (0, 1, 0.0)  # heard once (so not radio silence), nothing held now
+    r.n_heard = 1
     for v in range(g.n_vertices):  # a far, never visited corner against a fairly idle neighbour
         if v not in (13, 0):
             r.belief.visit(v, float(rng.uniform(92.0, 98.0)))

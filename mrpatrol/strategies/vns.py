@@ -44,8 +44,16 @@ import numpy as np
 from pydantic import BaseModel
 
 from mrpatrol.models.vns_weights import VNSNetwork, resolve_vns_weights
+from mrpatrol.strategies.base import Message
 from mrpatrol.strategies.intentions import INTENT
 from mrpatrol.strategies.neural import NeuralParams, NeuralStrategy
+from mrpatrol.strategies.territories import territories
+
+#: a robot that hears fewer than this share of its teammates' announcements (heard and
+#: inferred lost) patrols its territory (:meth:`VNS.poor_radio`)
+POOR_DELIVERY = 1.0 / 3.0
+#: ... once it has counted at least this many
+POOR_MIN_ANNOUNCEMENTS = 50
 
 
 class VNSParams(NeuralParams):
@@ -63,6 +71,14 @@ class VNS(NeuralStrategy):
         self._slack = 1.0 + self.net.margin
         #: per teammate, its last heard intention (reached, next, delivery time)
         self._last_heard: dict[int, tuple[int, int, float]] = {}
+        self._t_start = 0.0
+        #: teammates' announcements heard, and those inferred lost (the gaps' edges)
+        self.n_heard, self.n_missed = 0, 0
+        self._own: np.ndarray | None = None  # this robot's territory (see _territory_step)
+
+    def on_start(self, vertex: int, t: float) -> list[Message]:
+        self._t_start = t
+        return super().on_start(vertex, t)
 
     # ------------------------------------------------------------ messages
     def read_inbox(self) -> None:
@@ -84,10 +100,22 @@ class VNS(NeuralStrategy):
             r1, g1 = msg.data
             old = prev.get(msg.sender)
             prev[msg.sender] = (r1, g1, t)
-            if old is None or old[1] == r1:
+            self.n_heard += 1
+            if old is None:
                 continue
-            self._infer_path(old, r1, t)
+            self.n_missed += self._missed(old, t)
+            if old[1] != r1:
+                self._infer_path(old, r1, t)
         super().read_inbox()
+
+    def _missed(self, old: tuple[int, int, float], t1: float) -> int:
+        """Announcements a teammate made between its message ``old`` and one heard at ``t1``:
+        the distance it went beyond its announced edge, at this robot's speed, in mean edge
+        lengths (rounded; 0 with ideal communication)."""
+        r0, g0, t0 = old
+        edge = self.graph.adjacency_lengths[r0].get(g0, 0.0)
+        walked = self.speed * (t1 - t0) - edge
+        return int(walked / self.graph.mean_edge_length + 0.5) if walked > 0 else 0
 
     def _infer_path(self, old: tuple[int, int, float], r1: int, t1: float) -> None:
         r0, g0, t0 = old
@@ -95,12 +123,13 @@ class VNS(NeuralStrategy):
         paths, speed, visit = g.paths, self.speed, self.belief.visit
         if self._changed_map and not np.isfinite(paths.distance(g0, r1)):
             return
+        path = paths.path(g0, r1)
         at = t0 + g.adjacency_lengths[r0].get(g0, paths.distance(r0, g0)) / speed
         if not at < t1:
             return
         visit(g0, at)
         u = g0
-        for v in paths.path(g0, r1)[:-1]:
+        for v in path[:-1]:
             at += g.adjacency_lengths[u].get(v, 0.0) / speed
             if not at < t1:
                 return
@@ -156,16 +185,13 @@ class VNS(NeuralStrategy):
 
     # ------------------------------------------------------------ decisions
     def _cell_step(self, c: int, t: float, inv_imax: float) -> int:
-        paths = self.graph.paths
-        row = paths.row(c)
+        row = self.graph.paths.row(c)
         team = self._team_distance(t, len(row))
         mine = row <= self._slack * team
         mine[c] = False
         if self._changed_map:
             mine &= np.isfinite(row)
-        idle = t - np.asarray(self.belief.last)
-        if self._scale_array is not None:
-            idle *= self._scale_array
+        idle = self._idleness(t)
         k = self.inv_delta
         if self._stale or not mine.any():
             dist = row * k
@@ -173,6 +199,19 @@ class VNS(NeuralStrategy):
                 dist = np.where(np.isfinite(dist), dist, 0.0)
             util = self.net.utilities(idle * inv_imax, dist, np.maximum(1.0 - team * k, 0.0))
             return self._neighbour_step(c, util)
+        return self._aim(c, row, idle, mine, team)
+
+    def _idleness(self, t: float) -> np.ndarray:
+        idle = t - np.asarray(self.belief.last)
+        if self._scale_array is not None:
+            idle *= self._scale_array
+        return idle
+
+    def _aim(self, c: int, row: np.ndarray, idle: np.ndarray, mine: np.ndarray,
+             team: np.ndarray) -> int:
+        """The network's best candidate (idleness normalised by the candidates' largest;
+        lowest id on ties), and the neighbour w of c minimising ``D(c,w) + D(w,T)``."""
+        k = self.inv_delta
         cand = np.flatnonzero(mine)  # ascending: argmax's first index is the lowest id
         x = idle[cand]
         top = float(x.max())
@@ -180,7 +219,7 @@ class VNS(NeuralStrategy):
             x *= 1.0 / top
         util = self.net.utilities(x, row[cand] * k, np.maximum(1.0 - team[cand] * k, 0.0))
         target = int(cand[int(np.argmax(util))])
-        to_target = paths.row(target)
+        to_target = self.graph.paths.row(target)
         nbrs = self.graph.adjacency[c]
         cost = [d + float(to_target[w])
                 for w, d in zip(nbrs, self.views.neighbour_distances(c), strict=True)]
@@ -196,9 +235,42 @@ class VNS(NeuralStrategy):
         return best
 
     def _local_step(self, c: int, t: float, inv_imax: float) -> int:
-        if self._heard_nobody():  # a team robot that knows no teammate: the neighbour rule
+        if self.poor_radio(t):
+            return self._territory_step(c, t, inv_imax)
+        if self._heard_nobody():  # a team robot that knows no teammate's goal: neighbour rule
             return super()._local_step(c, t, inv_imax)
         return self._cell_step(c, t, inv_imax)
+
+    def poor_radio(self, t: float) -> bool:
+        """Whether the team's messages are too few to coordinate by (then the robot patrols
+        its territory, :meth:`_territory_step`): it has heard no teammate since its start
+        for longer than δ of travel (the presumed-gone threshold), or it has heard fewer
+        than :data:`POOR_DELIVERY` of the teammates' announcements (heard + inferred lost,
+        from at least :data:`POOR_MIN_ANNOUNCEMENTS`). A robot that heard teammates and
+        then nothing more keeps the neighbour rule: its silence may be the teammates'
+        failure, and a territory would then leave the rest of the map unpatrolled."""
+        if not self._last_heard:
+            return self.speed * (t - self._t_start) >= 1.0 / self.inv_delta
+        total = self.n_heard + self.n_missed
+        return total >= POOR_MIN_ANNOUNCEMENTS and self.n_heard < POOR_DELIVERY * total
+
+    def _territory_step(self, c: int, t: float, inv_imax: float) -> int:
+        """Patrol by territory: part ``agent_id % parts`` of
+        :func:`~mrpatrol.strategies.territories.territories`, the split every teammate
+        computes alike from the map and the team size, with the network over that part
+        (no teammate's goal used: team proximity 0); the neighbour rule if the part holds
+        nothing but c."""
+        if self._own is None:
+            owner = territories(self.graph, self.n_agents)
+            self._own = owner == self.agent_id % (int(owner.max()) + 1)
+        row = self.graph.paths.row(c)
+        mine = self._own.copy()
+        mine[c] = False
+        if self._changed_map:
+            mine &= np.isfinite(row)
+        if not mine.any():
+            return super()._local_step(c, t, inv_imax)
+        return self._aim(c, row, self._idleness(t), mine, np.full(len(row), np.inf))
 
     def _long_range_step(self, c: int, t: float, inv_imax: float) -> int:
         return self._cell_step(c, t, inv_imax)

@@ -14,7 +14,9 @@
 * :func:`decide` — ``_local_step`` / ``_long_range_step``: the slack Voronoi cell, the
   network over it and the step towards the best vertex (``_cell_step``), MNS's neighbour
   rule with the VNS utilities while the team is stale or the cell empty
-  (``_neighbour_step``), and the heard-nobody rule (``NeuralStrategy._local_step``).
+  (``_neighbour_step``), the heard-nobody rule (``NeuralStrategy._local_step``), and
+  under a poor radio (:func:`poor_radio`, ``VNS.poor_radio``) the robot's territory
+  (:func:`territory_step`).
 * :func:`unit` — :meth:`mrpatrol.models.vns_weights.VNSNetwork.utilities` for one vertex:
   ``(x1·a + x2·b) + x3·g`` per neuron as numpy's broadcast sums it, the leaky activation,
   and the neurons summed in ``ndarray.sum(axis=1)``'s order (sequential below 8 neurons,
@@ -130,22 +132,36 @@ def _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed
         u = v
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _missed(r0, g0, t0, t1, speed, mean_edge, indptr, indices, lengths):
+    """``VNS._missed``: the announcements a sender made between ``intent(r0, g0)`` heard at
+    ``t0`` and its next message heard at ``t1`` — the distance beyond its announced edge at
+    the receiver's speed, in mean edge lengths, rounded."""
+    arc = _arc(r0, g0, indptr, indices)
+    walked = speed * (t1 - t0) - (lengths[arc] if arc >= 0 else 0.0)
+    return int(walked / mean_edge + 0.5) if walked > 0 else 0
+
+
 @njit(cache=True, nogil=True, _nrt=False)
-def hear(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, s, reached, nxt,
-         t):
+def hear(hr, hg, ht, counts, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, mean_edge, r,
+         s, reached, nxt, t):
     """``VNS.read_inbox`` for robot ``r`` hearing ``intent(reached, nxt)`` from ``s`` at ``t``:
-    record it as the sender's last heard intention and, when it does not start where the
+    record it as the sender's last heard intention, count it (``counts[r] = (heard,
+    missed)``, ``VNS.n_heard`` / ``n_missed``) and, when it does not start where the
     previous one ended (messages lost in between), infer the path in between."""
     r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
     hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
-    if r0 >= 0 and g0 != reached:
-        _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0, reached,
-                    t)
+    counts[r, 0] += 1
+    if r0 >= 0:
+        counts[r, 1] += _missed(r0, g0, t0, t, speed, mean_edge, indptr, indices, lengths)
+        if g0 != reached:
+            _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0,
+                        reached, t)
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def hear_all(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, rbuf, nr, s,
-             reached, nxt, t):
+def hear_all(hr, hg, ht, counts, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, mean_edge,
+             rbuf, nr, s, reached, nxt, t):
     """:func:`hear` for the receivers ``rbuf[:nr]`` of one message. The body repeats
     ``hear``'s on purpose: an (inlined) call per receiver costs a reference-count update
     per array argument, which made the 6 h · 12-robot DIAG_floor1 run twice as slow."""
@@ -153,9 +169,12 @@ def hear_all(hr, hg, ht, last, amin, link, lru, nh, indptr, indices, lengths, dm
         r = rbuf[i]
         r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
         hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
-        if r0 >= 0 and g0 != reached:
-            _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0,
-                        reached, t)
+        counts[r, 0] += 1
+        if r0 >= 0:
+            counts[r, 1] += _missed(r0, g0, t0, t, speed, mean_edge, indptr, indices, lengths)
+            if g0 != reached:
+                _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0,
+                            reached, t)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -259,13 +278,67 @@ def cell_step(last, cnt, a, c, t, inv_imax, k, penalty, slack, stale, indptr, in
     return D.toward(c, target, indptr, indices, nbdist, dmat)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
+    """``VNS.poor_radio``: robot ``a`` has heard no teammate since its start (``t_start``)
+    for δ of travel, or fewer than ``poor_share`` of the announcements it counted (at
+    least ``poor_min``)."""
+    ever = False
+    for s in range(hr.shape[1]):
+        if s != a and hr[a, s] >= 0:
+            ever = True
+            break
+    if not ever:
+        return speed * (t - t_start) >= 1.0 / inv_delta
+    total = counts[a, 0] + counts[a, 1]
+    return total >= poor_min and counts[a, 0] < poor_share * total
+
+
+@njit(cache=True, nogil=True, inline="always")
+def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, part, owner, indptr, indices, nbdist, dmat,
+                   neurons, team):
+    """``VNS._territory_step``: the network's best vertex of the robot's territory (the
+    vertices v ≠ c with ``owner[v] == part``; team proximity 0), then the neighbour
+    minimising ``D(c,w) + D(w,T)``; the neighbour rule if the territory holds only c."""
+    n = owner.shape[0]
+    top = 0.0
+    found = False
+    for v in range(n):
+        if v != c and owner[v] == part:
+            x = t - last[a, v]
+            if not found or x > top:
+                top = x
+            found = True
+    if not found:  # NeuralStrategy._local_step with VNS.neighbour_utilities
+        return _neighbour_rule(last, cnt, a, c, t, inv_imax, k, penalty, indptr, indices, dmat, neurons,
+                               team, False)
+    scale = 1.0 / top if top > 0 else 1.0
+    target = -1
+    best_u = 0.0
+    for v in range(n):
+        if v != c and owner[v] == part:
+            x = t - last[a, v]
+            if top > 0:
+                x *= scale
+            u = unit(neurons, x, dmat[c, v] * k, 0.0)
+            if target < 0 or u > best_u:
+                target, best_u = v, u
+    return D.toward(c, target, indptr, indices, nbdist, dmat)
+
+
 @njit(cache=True, nogil=True, _nrt=False)
-def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, c, t, inv_imax, inv_delta, penalty, slack,
-           speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
+def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, counts, t_start, owner, parts, poor_share,
+           poor_min, a, c, t, inv_imax, inv_delta, penalty, slack, speed, indptr, indices, lengths, nbdist,
+           dmat, neurons, team):
     """Robot ``a``'s next vertex at ``c``: ``_long_range_step`` when ``go_long`` (a lone robot,
-    or ``long_range="no_intentions"`` with nobody heard), else ``VNS._local_step``."""
+    or ``long_range="no_intentions"`` with nobody heard), else ``VNS._local_step``: its
+    territory (part ``a % parts`` of ``owner``) under a poor radio, the neighbour rule
+    while it knows no teammate's goal, else its cell."""
     stale = team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team)
     if not go_long:
+        if poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
+            return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, a % parts, owner, indptr,
+                                  indices, nbdist, dmat, neurons, team)
         nobody = True
         for i in range(intent.shape[1]):
             if i != a and intent[a, i] >= 0:

@@ -44,6 +44,9 @@ from mrpatrol.sim.compiled.pack import (
     F_SLOPE,
     F_SPEED,
     F_TTL,
+    F_VNS_MEAN_EDGE,
+    F_VNS_POOR,
+    F_VNS_POOR_MIN,
     F_VNS_SLACK,
     I_ACT,
     I_CB_COUNTS,
@@ -231,6 +234,16 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
     heard_t = np.zeros((kv, kv))
     team = np.empty(n if vns else 0)
     vslack = fpar[F_VNS_SLACK]
+    # VNS.poor_radio: per robot (heard, missed) announcements and its start time; the
+    # territories (VNS._territory_step) ride in ms_off, unused without map events
+    vcounts = np.zeros((kv, 2), dtype=np.int64)
+    t_start = np.zeros(k)
+    vmean, vpoor, vpoor_min = fpar[F_VNS_MEAN_EDGE], fpar[F_VNS_POOR], fpar[F_VNS_POOR_MIN]
+    vparts = np.int64(1)
+    if vns:
+        for v in range(len(ms_off)):
+            if ms_off[v] + 1 > vparts:
+                vparts = ms_off[v] + 1
     alive = np.ones(k, dtype=np.bool_)
     ndead = np.int64(0)
     nfail, nf = len(fail_t), 0
@@ -324,6 +337,7 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
             # a robot joins (OpenWorld._join): its visit, on_start, then its first decision
             a, v, t = kcur, r, te
             kcur += 1
+            t_start[a] = t
             if local and loaded != 0:  # a joiner knows the map itself
                 loaded = 0
                 bound, g1, g2, logk = M.use_state(
@@ -404,8 +418,9 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                                    s, msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
                 else:
                     if vns:
-                        V.hear(heard_r, heard_g, heard_t, last, amin, link, lru, ms_nh[cur], indptr, indices,
-                               lengths, dmat, speed, a, s, msg[payload, 1], msg[payload, 2], t)
+                        V.hear(heard_r, heard_g, heard_t, vcounts, last, amin, link, lru, ms_nh[cur], indptr,
+                               indices, lengths, dmat, speed, vmean, a, s, msg[payload, 1], msg[payload, 2],
+                               t)
                     D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
                                    msg[payload, 1], msg[payload, 2], msg[payload, 1 if changed else 3], t)
                 continue
@@ -482,7 +497,8 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                 if go_long:  # the distances of the map the robot knows
                     dist_now = ms_dist[loaded] if changed else dmat
                 if vns:  # (VNS with map events runs on the Python engine: the static map)
-                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, v, t, inv_imax,
+                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, heard_r, vcounts,
+                                   t_start[a], ms_off, vparts, vpoor, vpoor_min, a, v, t, inv_imax,
                                    inv_delta[a], penalty, vslack, speed, indptr, indices, lengths, nbdist,
                                    dmat, neurons, team)
                 elif go_long and is_suns:
@@ -513,8 +529,8 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                                        nr, a, v, nxt, arc, t)
                     else:
                         if vns:
-                            V.hear_all(heard_r, heard_g, heard_t, last, amin, link, lru, ms_nh[cur], indptr,
-                                       indices, lengths, dmat, speed, rbuf, nr, a, v, nxt, t)
+                            V.hear_all(heard_r, heard_g, heard_t, vcounts, last, amin, link, lru, ms_nh[cur],
+                                       indptr, indices, lengths, dmat, speed, vmean, rbuf, nr, a, v, nxt, t)
                         D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a,
                                       v, nxt, arc, t)
                     if lone:
@@ -557,8 +573,9 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                                            rbuf, nr, a, v, nxt, arc, t)
                         else:
                             if vns:
-                                V.hear_all(heard_r, heard_g, heard_t, last, amin, link, lru, ms_nh[cur],
-                                           indptr, indices, lengths, dmat, speed, rbuf, nr, a, v, nxt, t)
+                                V.hear_all(heard_r, heard_g, heard_t, vcounts, last, amin, link, lru,
+                                           ms_nh[cur], indptr, indices, lengths, dmat, speed, vmean, rbuf, nr,
+                                           a, v, nxt, t)
                             D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr,
                                           a, v, nxt, arc, t)
                         if lone:

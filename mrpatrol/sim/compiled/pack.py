@@ -210,9 +210,10 @@ I_PER_MESSAGE, I_HAS_RANGE, I_HAS_TTL, I_NORM_CURRENT, I_LONG, I_ACT, I_UNHEARD 
 # CBLS: lookahead_weight, h_init, h_min, h_max; averages == "fork", reward == "counts"
 F_CB_W1, F_CB_H0, F_CB_HMIN, F_CB_HMAX = range(16, 20)
 I_CB_FORK, I_CB_COUNTS = range(7, 9)
-# VNS: 1 + margin, the slack of the robot's Voronoi cell (decide_vns)
-F_VNS_SLACK = 20
-N_F, N_I = 21, 9
+# VNS: 1 + margin, the slack of the robot's Voronoi cell (decide_vns); the mean edge
+# length, and VNS.poor_radio's POOR_DELIVERY and POOR_MIN_ANNOUNCEMENTS
+F_VNS_SLACK, F_VNS_MEAN_EDGE, F_VNS_POOR, F_VNS_POOR_MIN = range(20, 24)
+N_F, N_I = 24, 9
 
 
 def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: list[int],
@@ -264,7 +265,7 @@ def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
         ipar[I_LONG] = LONG_UNHEARD
     ipar[I_UNHEARD] = params.long_range == "no_intentions"  # for the robots joining a lone one
     if strategy == "vns":
-        return _vns(graph, params, fpar), True
+        return _vns(graph, params, n_agents, fpar), True
     model = "mns" if strategy == "mns" else "sun"
     w = resolve_weights(params.weights, model, strategy)
     net: dict[str, np.ndarray] = {}
@@ -282,16 +283,23 @@ def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
     return net, ipar[I_LONG] != LONG_NEVER
 
 
-def _vns(graph: PatrolGraph, params: Any, fpar: np.ndarray) -> dict[str, np.ndarray]:
-    """VNS's network as rows ``(a, b, g, alpha)`` (in ``neurons``), its cell slack ``1 + margin``
-    and ``nh``, the next hops along ``paths.path`` (the dense predecessor matrix transposed,
-    in the map-state table's layout, :func:`.mapstates.pack_states`)."""
+def _vns(graph: PatrolGraph, params: Any, n_agents: int, fpar: np.ndarray) -> dict[str, np.ndarray]:
+    """VNS's network as rows ``(a, b, g, alpha)`` (in ``neurons``), its cell slack ``1 + margin``,
+    the poor-radio rule's numbers, ``nh``, the next hops along ``paths.path`` (the dense
+    predecessor matrix transposed, in the map-state table's layout,
+    :func:`.mapstates.pack_states`) and ``territory``, each vertex's part of
+    :func:`~mrpatrol.strategies.territories.territories` for the initial team."""
     from mrpatrol.models.vns_weights import VNSNetwork, resolve_vns_weights
+    from mrpatrol.strategies.territories import territories
+    from mrpatrol.strategies.vns import POOR_DELIVERY, POOR_MIN_ANNOUNCEMENTS
 
     net = VNSNetwork(resolve_vns_weights(params.weights))
     fpar[F_VNS_SLACK] = 1.0 + net.margin  # VNS._slack
+    fpar[F_VNS_MEAN_EDGE] = graph.mean_edge_length
+    fpar[F_VNS_POOR], fpar[F_VNS_POOR_MIN] = POOR_DELIVERY, POOR_MIN_ANNOUNCEMENTS
     neurons = np.array([(u.a, u.b, u.g, u.alpha) for u in net.weights.neurons], dtype=np.float64)
-    return {"neurons": neurons.reshape(-1, 4), "nh": next_hops(graph)}
+    return {"neurons": neurons.reshape(-1, 4), "nh": next_hops(graph),
+            "territory": territories(graph, n_agents).copy()}
 
 
 def next_hops(graph: PatrolGraph) -> np.ndarray:

@@ -123,7 +123,7 @@ def test_unit_sums_the_neurons_in_numpys_order() -> None:
 def _counting(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
     """Count the Python VNS's branches: gap inferences, stale or empty-cell fallbacks,
     heard-nobody neighbour rules, cell steps, long-range steps."""
-    calls = {"infer": 0, "fallback": 0, "unheard": 0, "cell": 0, "long": 0}
+    calls = {"infer": 0, "fallback": 0, "unheard": 0, "cell": 0, "long": 0, "territory": 0}
 
     def wrap(name: str, key: str) -> None:
         real = getattr(VNS, name)
@@ -137,6 +137,7 @@ def _counting(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
     wrap("_neighbour_step", "fallback")
     wrap("_cell_step", "cell")
     wrap("_long_range_step", "long")
+    wrap("_territory_step", "territory")
     real_local = VNS._local_step
 
     def local(self: VNS, c: int, t: float, inv_imax: float) -> int:
@@ -162,6 +163,25 @@ def test_lossy_teams_reach_every_branch(monkeypatch: pytest.MonkeyPatch, extra: 
     unheard = "long" if extra.get("long_range") == "no_intentions" else "unheard"
     for key in ("infer", "fallback", "cell", unheard):
         assert calls[key] > 0, f"{extra}: the Python run never reached {key} ({calls})"
+    co = mrpatrol.simulate(g, engine="compiled", **kw)
+    assert_same_trace(py.trace, co.trace, f"vns {extra} on DIAG_floor1")
+
+
+@pytest.mark.parametrize("extra", [
+    {"loss": 0.9},  # heard, but under a third of the announcements
+    {"loss": 1.0},  # never heard a teammate
+    {"loss": 0.85, "delay": 2.0},  # delayed deliveries count too
+    {"loss": 1.0, "events": [{"kind": "join", "at": 400.0, "vertex": 3}]},  # a joiner's own start
+    {"loss": 0.8, "events": [{"kind": "fail", "at": 300.0, "robot": 2}]},
+])
+def test_poor_radios_patrol_territories(monkeypatch: pytest.MonkeyPatch, extra: dict[str, Any]) -> None:
+    """Under a poor radio the Python robots patrol their territories (VNS.poor_radio); the
+    compiled run (decide_vns.poor_radio, territory_step) must match it throughout."""
+    g = mrpatrol.load_graph(need(map_path("DIAG_floor1")))
+    kw = dict(strategy="vns", n_agents=6, duration=1800.0, seed=11, **extra)
+    calls = _counting(monkeypatch)
+    py = mrpatrol.simulate(g, engine="python", **kw)
+    assert calls["territory"] > 0, f"{extra}: the Python run never patrolled a territory ({calls})"
     co = mrpatrol.simulate(g, engine="compiled", **kw)
     assert_same_trace(py.trace, co.trace, f"vns {extra} on DIAG_floor1")
 

@@ -208,3 +208,74 @@ def test_a_team_whose_teammates_all_fell_silent_uses_the_neighbour_rule() -> Non
     team = r._team_distance(12.0, g.n_vertices)
     assert r._stale, "every teammate presumed gone: stale (neighbour rule), not a lone robot's cell"
     assert np.isinf(team).all(), team
+
+
+def test_missed_announcements_are_counted_from_the_time_between_messages() -> None:
+    """A teammate announces one edge per edge it walks: between two of its messages heard
+    25 s apart, on a grid of 5 m edges at 1 m/s, it walked 25 m, 5 m of them on the edge the
+    first message announced, so 4 announcements were lost."""
+    g = generators.grid(6, 6, 5.0)
+    r = VNS(0, g, 3, np.random.default_rng(1))
+    r.on_start(14, 0.0)
+    r.inbox = [(Message(1, INTENT, (0, 1)), 0.0), (Message(1, INTENT, (3, 4)), 25.0),
+               (Message(1, INTENT, (4, 5)), 30.0)]
+    r.read_inbox()
+    assert (r.n_heard, r.n_missed) == (3, 4), f"heard/missed {(r.n_heard, r.n_missed)}, expected (3, 4)"
+
+
+@pytest.mark.parametrize(("heard", "missed", "poor"), [
+    (16, 34, True),   # 32 % of 50 heard
+    (17, 33, False),  # 34 %
+    (10, 30, False),  # 25 %, but only 40 counted
+    (0, 0, False),    # heard once (below), nothing counted yet
+])
+def test_poor_radio_is_under_a_third_of_at_least_fifty_announcements(heard: int, missed: int,
+                                                                     poor: bool) -> None:
+    from mrpatrol.strategies.vns import POOR_DELIVERY, POOR_MIN_ANNOUNCEMENTS
+
+    assert (POOR_DELIVERY, POOR_MIN_ANNOUNCEMENTS) == (1 / 3, 50), "the cases below assume 1/3 of 50"
+    r = VNS(0, generators.grid(4, 4, 5.0), 3, np.random.default_rng(1))
+    r.on_start(0, 0.0)
+    r._last_heard[1] = (0, 1, 0.0)
+    r.n_heard, r.n_missed = heard, missed
+    assert r.poor_radio(5000.0) is poor, f"{heard} heard, {missed} missed: poor radio should be {poor}"
+
+
+def test_a_robot_that_never_heard_a_teammate_patrols_its_territory_after_delta() -> None:
+    """Radio silence from the start: for δ of travel a team robot ranks its neighbours (its
+    teammates' first messages may still come), then it aims at its own territory."""
+    from mrpatrol.strategies.territories import territories
+
+    g = generators.grid(6, 6, 5.0)
+    r = VNS(1, g, 4, np.random.default_rng(1))
+    r.on_start(0, 0.0)
+    delta = 1.0 / r.inv_delta  # δ in metres at speed 1
+    assert not r.poor_radio(0.99 * delta), "silence shorter than δ of travel is not yet a poor radio"
+    assert r.poor_radio(delta), "silence for δ of travel from the start should be a poor radio"
+    own = set(np.flatnonzero(territories(g, 4) == 1).tolist())
+    assert 0 not in own, f"the test wants robot 1 to start outside its territory {sorted(own)}"
+    t, c = delta, 0
+    for _ in range(12):  # it walks into its territory and stays there
+        r.belief.visit(c, t)
+        c, msgs = r.on_arrival(c, t)
+        assert msgs and msgs[0].kind == INTENT, "a robot under a poor radio still announces its steps"
+        t += 5.0
+    assert c in own, f"after 12 steps robot 1 is at {c}, outside its territory {sorted(own)}"
+
+
+def test_a_silent_team_keeps_to_its_territories() -> None:
+    """At loss 1 on a 6 × 6 grid, after the first δ of travel (plus the walk there) each of
+    four robots makes at least 80 % of its visits inside its own territory; with the
+    neighbour rule alone they would be spread over the map (about a quarter each)."""
+    from mrpatrol.strategies.territories import territories
+
+    g = generators.grid(6, 6, 5.0)
+    res = mrpatrol.simulate(g, strategy="vns", n_agents=4, duration=3600.0, seed=3, loss=1.0)
+    tr = res.trace
+    owner = territories(g, 4)
+    late = tr.visit_time > 600.0
+    for a in range(4):
+        mine = late & (tr.visit_agent == a)
+        inside = float(np.mean(owner[tr.visit_vertex[mine]] == a))
+        assert inside >= 0.8, f"robot {a}: {inside:.0%} of its visits after 600 s are in its territory"
+    assert tr.messages_delivered.sum() == 0, "loss 1 should deliver nothing"

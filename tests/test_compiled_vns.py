@@ -173,6 +173,9 @@ def test_lossy_teams_reach_every_branch(monkeypatch: pytest.MonkeyPatch, extra: 
     {"loss": 0.85, "delay": 2.0},  # delayed deliveries count too
     {"loss": 1.0, "events": [{"kind": "join", "at": 400.0, "vertex": 3}]},  # a joiner's own start
     {"loss": 0.8, "events": [{"kind": "fail", "at": 300.0, "robot": 2}]},
+    # three of six fail under a poor radio: the survivors inherit their territories
+    {"loss": 0.9, "events": [{"kind": "attrition", "fraction": 0.5, "between": [400.0, 400.0]}]},
+    {"loss": 0.9, "territories": False},
 ])
 def test_poor_radios_patrol_territories(monkeypatch: pytest.MonkeyPatch, extra: dict[str, Any]) -> None:
     """Under a poor radio the Python robots patrol their territories (VNS.poor_radio); the
@@ -181,7 +184,10 @@ def test_poor_radios_patrol_territories(monkeypatch: pytest.MonkeyPatch, extra: 
     kw = dict(strategy="vns", n_agents=6, duration=1800.0, seed=11, **extra)
     calls = _counting(monkeypatch)
     py = mrpatrol.simulate(g, engine="python", **kw)
-    assert calls["territory"] > 0, f"{extra}: the Python run never patrolled a territory ({calls})"
+    if extra.get("territories", True):
+        assert calls["territory"] > 0, f"{extra}: the Python run never patrolled a territory ({calls})"
+    else:
+        assert calls["territory"] == 0, f"{extra}: territories=False still patrolled one ({calls})"
     co = mrpatrol.simulate(g, engine="compiled", **kw)
     assert_same_trace(py.trace, co.trace, f"vns {extra} on DIAG_floor1")
 

@@ -279,3 +279,43 @@ def test_a_silent_team_keeps_to_its_territories() -> None:
         inside = float(np.mean(owner[tr.visit_vertex[mine]] == a))
         assert inside >= 0.8, f"robot {a}: {inside:.0%} of its visits after 600 s are in its territory"
     assert tr.messages_delivered.sum() == 0, "loss 1 should deliver nothing"
+
+
+def test_a_teammate_silent_under_a_poor_radio_leaves_its_territory_to_the_nearest_part() -> None:
+    """Under a poor radio (a quarter of 200 announcements heard) a teammate unheard for six
+    mean intervals between heard messages is presumed gone; its part goes to the part
+    with the nearest centre among those with a robot left — and only to that one."""
+    from mrpatrol.strategies.territories import territories, territory_gaps
+
+    g = generators.grid(8, 8, 5.0)
+    owner, gaps = territories(g, 4), territory_gaps(g, 4)
+    gone = 3
+    heir = int(np.argmin(np.where(np.arange(4) != gone, gaps[gone], np.inf)))
+    t = 5000.0
+    window = 6.0 * g.mean_edge_length * 200 / 50  # SILENT_INTERVALS · mean edge · total / heard
+    picks = {}
+    for me in range(3):
+        r = VNS(me, g, 4, np.random.default_rng(1))
+        r.on_start(int(np.flatnonzero(owner == me)[0]), 0.0)
+        for s in range(4):
+            if s != me:
+                r._last_heard[s] = (0, 1, t - (window + 1.0 if s == gone else 10.0))
+        r.n_heard, r.n_missed = 50, 150
+        assert r.poor_radio(t), "a quarter of 200 announcements heard should be a poor radio"
+        seen: list[np.ndarray] = []
+        r._aim = _recording(r._aim, seen)
+        start = int(np.flatnonzero(owner == me)[0])
+        r.on_arrival(start, t)
+        picks[me] = set(np.flatnonzero(seen[0]).tolist()) | {start}  # (its own vertex: no candidate)
+    for me in range(3):
+        want = set(np.flatnonzero((owner == me) | ((owner == gone) & (me == heir))).tolist())
+        assert picks[me] == want, (f"robot {me} (heir {heir}) aims over {sorted(picks[me])}, "
+                                   f"expected {sorted(want)}")
+
+
+def _recording(aim, seen: list):
+    """``VNS._aim`` that also records its candidate mask."""
+    def wrapped(c, row, idle, mine, team):
+        seen.append(mine.copy())
+        return aim(c, row, idle, mine, team)
+    return wrapped

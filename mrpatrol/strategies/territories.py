@@ -47,24 +47,42 @@ def territories(graph: PatrolGraph, k: int) -> np.ndarray:
     >>> sorted(np.bincount(owner).tolist())
     [8, 8]
     """
+    return _plan(graph, k)[0]
+
+
+def territory_gaps(graph: PatrolGraph, k: int) -> np.ndarray:
+    """``gap[p, q]``: the shortest-path distance between the centres of parts p and q of
+    :func:`territories` (an ``(m, m)`` float array, m = min(k, N); cached on the graph).
+
+    Examples
+    --------
+    >>> from mrpatrol.graph.generators import cycle
+    >>> territory_gaps(cycle(8), 2).tolist()
+    [[0.0, 4.0], [4.0, 0.0]]
+    """
+    return _plan(graph, k)[1]
+
+
+def _plan(graph: PatrolGraph, k: int) -> tuple[np.ndarray, np.ndarray]:
     if k < 1:
         raise ValueError(f"territories: need k >= 1, got {k}")
     return graph.cache(f"territories:{k}", lambda: _territories(graph, k))
 
 
-def _territories(graph: PatrolGraph, k: int) -> np.ndarray:
+def _territories(graph: PatrolGraph, k: int) -> tuple[np.ndarray, np.ndarray]:
     centres = _centres(graph, min(k, graph.n_vertices))
-    best, best_load = None, np.inf
+    best, best_centres, best_load = None, centres, np.inf
     seen: set[tuple[int, ...]] = set()
     for _ in range(MAX_ROUNDS):  # regrow from the grown parts' medoids while that helps
         owner, top = _grow(graph, centres)
         if top < best_load:
-            best, best_load = owner, top
+            best, best_centres, best_load = owner, centres, top
         seen.add(tuple(centres))
         centres = _medoids(graph, owner, centres)
         if tuple(centres) in seen:
             break
-    return best
+    gaps = np.array([[graph.paths.distance(p, q) for q in best_centres] for p in best_centres], dtype=float)
+    return best, gaps
 
 
 def _centres(graph: PatrolGraph, m: int) -> list[int]:

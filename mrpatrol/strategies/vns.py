@@ -47,17 +47,25 @@ from mrpatrol.models.vns_weights import VNSNetwork, resolve_vns_weights
 from mrpatrol.strategies.base import Message
 from mrpatrol.strategies.intentions import INTENT
 from mrpatrol.strategies.neural import NeuralParams, NeuralStrategy
-from mrpatrol.strategies.territories import territories
+from mrpatrol.strategies.territories import territories, territory_gaps
 
 #: a robot that hears fewer than this share of its teammates' announcements (heard and
 #: inferred lost) patrols its territory (:meth:`VNS.poor_radio`)
 POOR_DELIVERY = 1.0 / 3.0
 #: ... once it has counted at least this many
 POOR_MIN_ANNOUNCEMENTS = 50
+#: under a poor radio, a teammate unheard for this many mean intervals between its heard
+#: messages is presumed gone and its territory inherited (:meth:`VNS._territory_step`)
+SILENT_INTERVALS = 6.0
 
 
 class VNSParams(NeuralParams):
-    """MNS's parameters; ``weights`` is a VNS weights file (default: the packaged one)."""
+    """MNS's parameters; ``weights`` is a VNS weights file (default: the packaged one);
+    ``territories``: patrol by territory under a poor radio (False: the neighbour rule
+    there, as VNS did before; a team that cannot hear at all then still covers the map
+    if robots fail, at the cost of far higher idleness)."""
+
+    territories: bool = True
 
 
 class VNS(NeuralStrategy):
@@ -69,12 +77,12 @@ class VNS(NeuralStrategy):
         super().__init__(*args, **kwargs)
         self.net = VNSNetwork(resolve_vns_weights(self.params.weights))
         self._slack = 1.0 + self.net.margin
+        self._territories = bool(self.params.territories)
         #: per teammate, its last heard intention (reached, next, delivery time)
         self._last_heard: dict[int, tuple[int, int, float]] = {}
         self._t_start = 0.0
         #: teammates' announcements heard, and those inferred lost (the gaps' edges)
         self.n_heard, self.n_missed = 0, 0
-        self._own: np.ndarray | None = None  # this robot's territory (see _territory_step)
 
     def on_start(self, vertex: int, t: float) -> list[Message]:
         self._t_start = t
@@ -235,7 +243,7 @@ class VNS(NeuralStrategy):
         return best
 
     def _local_step(self, c: int, t: float, inv_imax: float) -> int:
-        if self.poor_radio(t):
+        if self._territories and self.poor_radio(t):
             return self._territory_step(c, t, inv_imax)
         if self._heard_nobody():  # a team robot that knows no teammate's goal: neighbour rule
             return super()._local_step(c, t, inv_imax)
@@ -243,34 +251,56 @@ class VNS(NeuralStrategy):
 
     def poor_radio(self, t: float) -> bool:
         """Whether the team's messages are too few to coordinate by (then the robot patrols
-        its territory, :meth:`_territory_step`): it has heard no teammate since its start
-        for longer than δ of travel (the presumed-gone threshold), or it has heard fewer
-        than :data:`POOR_DELIVERY` of the teammates' announcements (heard + inferred lost,
-        from at least :data:`POOR_MIN_ANNOUNCEMENTS`). A robot that heard teammates and
-        then nothing more keeps the neighbour rule: its silence may be the teammates'
-        failure, and a territory would then leave the rest of the map unpatrolled."""
+        by territory, :meth:`_territory_step`): it has heard no teammate since its start
+        for δ of travel (the presumed-gone threshold), or it has heard fewer than
+        :data:`POOR_DELIVERY` of the teammates' announcements (heard + inferred lost, from
+        at least :data:`POOR_MIN_ANNOUNCEMENTS`)."""
         if not self._last_heard:
             return self.speed * (t - self._t_start) >= 1.0 / self.inv_delta
         total = self.n_heard + self.n_missed
         return total >= POOR_MIN_ANNOUNCEMENTS and self.n_heard < POOR_DELIVERY * total
 
     def _territory_step(self, c: int, t: float, inv_imax: float) -> int:
-        """Patrol by territory: part ``agent_id % parts`` of
-        :func:`~mrpatrol.strategies.territories.territories`, the split every teammate
-        computes alike from the map and the team size, with the network over that part
-        (no teammate's goal used: team proximity 0); the neighbour rule if the part holds
-        nothing but c."""
-        if self._own is None:
-            owner = territories(self.graph, self.n_agents)
-            self._own = owner == self.agent_id % (int(owner.max()) + 1)
+        """Patrol by territory: the robot's part, ``agent_id % parts`` of
+        :func:`~mrpatrol.strategies.territories.territories` (the split every teammate
+        computes alike from the map and the team size), and the parts it inherits from
+        teammates presumed gone, with the network over them (no teammate's goal used: team
+        proximity 0); the neighbour rule if they hold nothing but c.
+
+        A robot that has heard teammates presumes one gone once it has been unheard for
+        :data:`SILENT_INTERVALS` times the mean time between two of its heard messages
+        (a mean edge's travel ÷ the share of announcements heard; never heard: gone), and
+        a part whose robots are all presumed gone passes to the part with the nearest
+        centre that still has one (lowest part on ties): the survivors share out a failed
+        teammate's part instead of leaving it unpatrolled. A robot that never heard a
+        teammate presumes everyone alive (it cannot tell)."""
+        owner = territories(self.graph, self.n_agents)
+        gaps = territory_gaps(self.graph, self.n_agents)
+        parts = len(gaps)
+        me = self.agent_id
+        mine = owner == me % parts
+        if self._last_heard:
+            heard = self._last_heard
+            total = self.n_heard + self.n_missed
+            window = SILENT_INTERVALS * self.graph.mean_edge_length * total / (self.n_heard * self.speed)
+            alive = np.zeros(parts, dtype=bool)
+            alive[me % parts] = True
+            for s in range(self.n_agents):
+                if s in heard and t - heard[s][2] <= window:
+                    alive[s % parts] = True
+            if not alive.all():
+                for p in np.flatnonzero(~alive):
+                    d = np.where(alive, gaps[p], np.inf)
+                    if int(np.argmin(d)) == me % parts:  # lowest part on ties
+                        mine |= owner == p
         row = self.graph.paths.row(c)
-        mine = self._own.copy()
+        idle = self._idleness(t)
         mine[c] = False
         if self._changed_map:
             mine &= np.isfinite(row)
         if not mine.any():
             return super()._local_step(c, t, inv_imax)
-        return self._aim(c, row, self._idleness(t), mine, np.full(len(row), np.inf))
+        return self._aim(c, row, idle, mine, np.full(len(row), np.inf))
 
     def _long_range_step(self, c: int, t: float, inv_imax: float) -> int:
         return self._cell_step(c, t, inv_imax)

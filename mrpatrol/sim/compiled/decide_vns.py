@@ -295,16 +295,55 @@ def poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min
 
 
 @njit(cache=True, nogil=True, inline="always")
-def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, part, owner, indptr, indices, nbdist, dmat,
+def inherit(hr, ht, counts, a, t, k0, gaps, take, silent, mean_edge, speed):
+    """``VNS._territory_step``'s parts: ``take[p]`` for the robot's own part ``a % parts`` and
+    for each part whose robots are all presumed gone (unheard for ``silent`` mean intervals
+    between heard messages) and whose nearest centre with a robot left is the robot's (as
+    ``np.argmin``: the first on ties). A robot that never heard a teammate keeps its own."""
+    parts = take.shape[0]
+    mine = a % parts
+    for p in range(parts):
+        take[p] = False
+    take[mine] = True
+    heard = counts[a, 0]
+    if heard == 0:
+        return
+    total = counts[a, 0] + counts[a, 1]
+    window = silent * mean_edge * total / (heard * speed)
+    for p in range(parts):
+        if _part_alive(hr, ht, a, t, k0, parts, mine, p, window):
+            continue
+        best, best_d = 0, (gaps[p, 0] if _part_alive(hr, ht, a, t, k0, parts, mine, 0, window) else np.inf)
+        for q in range(1, parts):
+            d = gaps[p, q] if _part_alive(hr, ht, a, t, k0, parts, mine, q, window) else np.inf
+            if d < best_d:
+                best, best_d = q, d
+        if best == mine:
+            take[p] = True
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _part_alive(hr, ht, a, t, k0, parts, mine, p, window):
+    """Whether part ``p`` has a robot robot ``a`` does not presume gone (its own: always)."""
+    if p == mine:
+        return True
+    for s in range(k0):  # noqa: SIM110 (numba compiles no generator in any())
+        if s % parts == p and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True, inline="always")
+def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, take, owner, indptr, indices, nbdist, dmat,
                    neurons, team):
-    """``VNS._territory_step``: the network's best vertex of the robot's territory (the
-    vertices v ≠ c with ``owner[v] == part``; team proximity 0), then the neighbour
-    minimising ``D(c,w) + D(w,T)``; the neighbour rule if the territory holds only c."""
+    """``VNS._territory_step``: the network's best vertex of the robot's parts (the vertices
+    v ≠ c with ``take[owner[v]]``, :func:`inherit`; team proximity 0), then the neighbour
+    minimising ``D(c,w) + D(w,T)``; the neighbour rule if they hold only c."""
     n = owner.shape[0]
     top = 0.0
     found = False
     for v in range(n):
-        if v != c and owner[v] == part:
+        if v != c and take[owner[v]]:
             x = t - last[a, v]
             if not found or x > top:
                 top = x
@@ -316,7 +355,7 @@ def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, part, owner, indptr
     target = -1
     best_u = 0.0
     for v in range(n):
-        if v != c and owner[v] == part:
+        if v != c and take[owner[v]]:
             x = t - last[a, v]
             if top > 0:
                 x *= scale
@@ -327,17 +366,19 @@ def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, part, owner, indptr
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, counts, t_start, owner, parts, poor_share,
-           poor_min, a, c, t, inv_imax, inv_delta, penalty, slack, speed, indptr, indices, lengths, nbdist,
-           dmat, neurons, team):
+def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, ht, counts, t_start, k0, use_territories,
+           owner, gaps, take, poor_share, poor_min, silent, mean_edge, a, c, t, inv_imax, inv_delta, penalty,
+           slack, speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
     """Robot ``a``'s next vertex at ``c``: ``_long_range_step`` when ``go_long`` (a lone robot,
     or ``long_range="no_intentions"`` with nobody heard), else ``VNS._local_step``: its
-    territory (part ``a % parts`` of ``owner``) under a poor radio, the neighbour rule
-    while it knows no teammate's goal, else its cell."""
+    territory (part ``a % parts`` of ``owner`` and those it inherits, :func:`inherit`)
+    under a poor radio (``use_territories``), the neighbour rule while it knows no
+    teammate's goal, else its cell."""
     stale = team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team)
     if not go_long:
-        if poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
-            return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, a % parts, owner, indptr,
+        if use_territories and poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
+            inherit(hr, ht, counts, a, t, k0, gaps, take, silent, mean_edge, speed)
+            return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, take, owner, indptr,
                                   indices, nbdist, dmat, neurons, team)
         nobody = True
         for i in range(intent.shape[1]):

@@ -47,6 +47,7 @@ from mrpatrol.sim.compiled.pack import (
     F_VNS_MEAN_EDGE,
     F_VNS_POOR,
     F_VNS_POOR_MIN,
+    F_VNS_SILENT,
     F_VNS_SLACK,
     I_ACT,
     I_CB_COUNTS,
@@ -57,6 +58,7 @@ from mrpatrol.sim.compiled.pack import (
     I_NORM_CURRENT,
     I_PER_MESSAGE,
     I_UNHEARD,
+    I_VNS_TERRITORIES,
     LONG_ALWAYS,
     LONG_UNHEARD,
     MNS,
@@ -235,15 +237,13 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
     team = np.empty(n if vns else 0)
     vslack = fpar[F_VNS_SLACK]
     # VNS.poor_radio: per robot (heard, missed) announcements and its start time; the
-    # territories (VNS._territory_step) ride in ms_off, unused without map events
+    # territories (VNS._territory_step) ride in ms_off and the distances between their
+    # centres in ms_par, both unused without map events
     vcounts = np.zeros((kv, 2), dtype=np.int64)
     t_start = np.zeros(k)
     vmean, vpoor, vpoor_min = fpar[F_VNS_MEAN_EDGE], fpar[F_VNS_POOR], fpar[F_VNS_POOR_MIN]
-    vparts = np.int64(1)
-    if vns:
-        for v in range(len(ms_off)):
-            if ms_off[v] + 1 > vparts:
-                vparts = ms_off[v] + 1
+    vsilent, vterr = fpar[F_VNS_SILENT], ipar[I_VNS_TERRITORIES] != 0
+    vtake = np.zeros(ms_par.shape[0] if vns else 0, dtype=np.bool_)  # the parts a robot patrols
     alive = np.ones(k, dtype=np.bool_)
     ndead = np.int64(0)
     nfail, nf = len(fail_t), 0
@@ -497,10 +497,10 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                 if go_long:  # the distances of the map the robot knows
                     dist_now = ms_dist[loaded] if changed else dmat
                 if vns:  # (VNS with map events runs on the Python engine: the static map)
-                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, heard_r, vcounts,
-                                   t_start[a], ms_off, vparts, vpoor, vpoor_min, a, v, t, inv_imax,
-                                   inv_delta[a], penalty, vslack, speed, indptr, indices, lengths, nbdist,
-                                   dmat, neurons, team)
+                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, heard_r, heard_t,
+                                   vcounts, t_start[a], k0, vterr, ms_off, ms_par, vtake, vpoor, vpoor_min,
+                                   vsilent, vmean, a, v, t, inv_imax, inv_delta[a], penalty, vslack, speed,
+                                   indptr, indices, lengths, nbdist, dmat, neurons, team)
                 elif go_long and is_suns:
                     nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dist_now, changed, indptr,
                                             indices, nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)

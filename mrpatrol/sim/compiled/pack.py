@@ -212,8 +212,9 @@ F_CB_W1, F_CB_H0, F_CB_HMIN, F_CB_HMAX = range(16, 20)
 I_CB_FORK, I_CB_COUNTS = range(7, 9)
 # VNS: 1 + margin, the slack of the robot's Voronoi cell (decide_vns); the mean edge
 # length, and VNS.poor_radio's POOR_DELIVERY and POOR_MIN_ANNOUNCEMENTS
-F_VNS_SLACK, F_VNS_MEAN_EDGE, F_VNS_POOR, F_VNS_POOR_MIN = range(20, 24)
-N_F, N_I = 24, 9
+F_VNS_SLACK, F_VNS_MEAN_EDGE, F_VNS_POOR, F_VNS_POOR_MIN, F_VNS_SILENT = range(20, 25)
+I_VNS_TERRITORIES = 9  # VNSParams.territories
+N_F, N_I = 25, 10
 
 
 def pack(graph: PatrolGraph, strategy: str, params: Any, n_agents: int, starts: list[int],
@@ -265,7 +266,7 @@ def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
         ipar[I_LONG] = LONG_UNHEARD
     ipar[I_UNHEARD] = params.long_range == "no_intentions"  # for the robots joining a lone one
     if strategy == "vns":
-        return _vns(graph, params, n_agents, fpar), True
+        return _vns(graph, params, n_agents, fpar, ipar), True
     model = "mns" if strategy == "mns" else "sun"
     w = resolve_weights(params.weights, model, strategy)
     net: dict[str, np.ndarray] = {}
@@ -283,23 +284,28 @@ def _neural(graph: PatrolGraph, strategy: str, params: Any, n_agents: int,
     return net, ipar[I_LONG] != LONG_NEVER
 
 
-def _vns(graph: PatrolGraph, params: Any, n_agents: int, fpar: np.ndarray) -> dict[str, np.ndarray]:
+def _vns(graph: PatrolGraph, params: Any, n_agents: int, fpar: np.ndarray,
+         ipar: np.ndarray) -> dict[str, np.ndarray]:
     """VNS's network as rows ``(a, b, g, alpha)`` (in ``neurons``), its cell slack ``1 + margin``,
     the poor-radio rule's numbers, ``nh``, the next hops along ``paths.path`` (the dense
     predecessor matrix transposed, in the map-state table's layout,
-    :func:`.mapstates.pack_states`) and ``territory``, each vertex's part of
-    :func:`~mrpatrol.strategies.territories.territories` for the initial team."""
+    :func:`.mapstates.pack_states`), ``territory``, each vertex's part of
+    :func:`~mrpatrol.strategies.territories.territories` for the initial team, and
+    ``territory_gaps``, the distances between the parts' centres."""
     from mrpatrol.models.vns_weights import VNSNetwork, resolve_vns_weights
-    from mrpatrol.strategies.territories import territories
-    from mrpatrol.strategies.vns import POOR_DELIVERY, POOR_MIN_ANNOUNCEMENTS
+    from mrpatrol.strategies.territories import territories, territory_gaps
+    from mrpatrol.strategies.vns import POOR_DELIVERY, POOR_MIN_ANNOUNCEMENTS, SILENT_INTERVALS
 
     net = VNSNetwork(resolve_vns_weights(params.weights))
     fpar[F_VNS_SLACK] = 1.0 + net.margin  # VNS._slack
     fpar[F_VNS_MEAN_EDGE] = graph.mean_edge_length
     fpar[F_VNS_POOR], fpar[F_VNS_POOR_MIN] = POOR_DELIVERY, POOR_MIN_ANNOUNCEMENTS
+    fpar[F_VNS_SILENT] = SILENT_INTERVALS
+    ipar[I_VNS_TERRITORIES] = bool(params.territories)
     neurons = np.array([(u.a, u.b, u.g, u.alpha) for u in net.weights.neurons], dtype=np.float64)
     return {"neurons": neurons.reshape(-1, 4), "nh": next_hops(graph),
-            "territory": territories(graph, n_agents).copy()}
+            "territory": territories(graph, n_agents).copy(),
+            "territory_gaps": territory_gaps(graph, n_agents).copy()}
 
 
 def next_hops(graph: PatrolGraph) -> np.ndarray:

@@ -48,8 +48,10 @@ def run_compiled(scenario: Any, graph: PatrolGraph, starts: list[int], strategy_
     g, net = p.graph, p.net
     maps = no_states()
     if "nh" in net:  # VNS's path inference reads the map's next hops (state 0: the map itself),
-        # its territories ride in ms_off, which only map events use (VNS has none here)
-        maps = (*maps[:2], net["territory"], *maps[3:6], net["nh"], *maps[7:])
+        # its territories and their centres' distances ride in ms_off and ms_par, which
+        # only map events use (VNS has none here)
+        maps = (*maps[:2], net["territory"], *maps[3:6], net["nh"], maps[7], net["territory_gaps"],
+                *maps[9:])
     has_map = bool(map_events(events))
     if has_map:  # the kernel overwrites these with each map state's: copies
         if scenario.graph_knowledge in ("local", "shared"):

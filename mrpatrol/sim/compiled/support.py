@@ -61,7 +61,8 @@ COMPILED_PARAMS = {
     "dtap": frozenset({"timeout", "theta_idleness", "theta_hop", "hist", "ties", "initial_idleness",
                        "cost_unit", "quantise", "learn_passes", "silence_timeout"}),
     "cbls": frozenset({"lookahead_weight", "h_init", "h_min", "h_max", "averages", "reward", "intent_ttl"}),
-    "vns": frozenset({"weights", "distance_norm", "long_range", "intention_penalty", "intent_ttl"}),
+    "vns": frozenset({"weights", "distance_norm", "long_range", "intention_penalty", "intent_ttl",
+                      "territories"}),
 }
 #: parameter values the kernel does not implement
 UNCOMPILED_VALUES = {("suns", "long_range"): ("never",), ("mns", "long_range"): ("never",),

@@ -319,3 +319,16 @@ def _recording(aim, seen: list):
         seen.append(mine.copy())
         return aim(c, row, idle, mine, team)
     return wrapped
+
+
+def test_territories_false_is_vns_before_the_territory_rule() -> None:
+    """``territories=False`` keeps the neighbour rule under a poor radio: the trace is the
+    golden digest VNS gave before the rule existed (tests/test_engine_golden.py's
+    pm_range_noise case, whose comm range makes the radio poor)."""
+    from mrpatrol.testing import trace_digest
+    from tests.test_engine_golden import SETTINGS, _graph
+
+    r = mrpatrol.simulate(_graph("irregular"), strategy="vns", n_agents=3, seed=3, engine="python",
+                          duration=1800.0, territories=False, **SETTINGS["pm_range_noise"])
+    want = "4bc7b43238b332411e64e02871f4b407d6d410080a37d40ee955de604c909479"
+    assert trace_digest(r.trace) == want, "territories=False should give VNS's trace before the rule"

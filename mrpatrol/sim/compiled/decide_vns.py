@@ -376,7 +376,8 @@ def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, ht, counts, t_s
     teammate's goal, else its cell."""
     stale = team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team)
     if not go_long:
-        if use_territories and poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
+        if use_territories and take.shape[0] > 0 and poor_radio(hr, counts, a, t, t_start, speed, inv_delta,
+                                                                poor_share, poor_min):
             inherit(hr, ht, counts, a, t, k0, gaps, take, silent, mean_edge, speed)
             return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, take, owner, indptr,
                                   indices, nbdist, dmat, neurons, team)

@@ -281,10 +281,13 @@ def test_a_silent_team_keeps_to_its_territories() -> None:
     assert tr.messages_delivered.sum() == 0, "loss 1 should deliver nothing"
 
 
-def test_a_teammate_silent_under_a_poor_radio_leaves_its_territory_to_the_nearest_part() -> None:
-    """Under a poor radio (a quarter of 200 announcements heard) a teammate unheard for six
-    mean intervals between heard messages is presumed gone; its part goes to the part
-    with the nearest centre among those with a robot left — and only to that one."""
+@pytest.mark.parametrize("why", ["silent", "elsewhere"])
+def test_a_part_nobody_holds_under_a_poor_radio_goes_to_the_nearest_held_part(why: str) -> None:
+    """Under a poor radio (a quarter of 200 announcements heard) a teammate holds its part
+    while its last heard message is at most six mean intervals between heard messages old
+    and announced an edge touching the part. Robot 3's part is not held — it fell silent,
+    or it is heard but outside its part (its own radio estimate keeps it in its cell) — so
+    it goes to the part with the nearest held centre, and only to that one."""
     from mrpatrol.strategies.territories import territories, territory_gaps
 
     g = generators.grid(8, 8, 5.0)
@@ -293,13 +296,21 @@ def test_a_teammate_silent_under_a_poor_radio_leaves_its_territory_to_the_neares
     heir = int(np.argmin(np.where(np.arange(4) != gone, gaps[gone], np.inf)))
     t = 5000.0
     window = 6.0 * g.mean_edge_length * 200 / 50  # SILENT_INTERVALS · mean edge · total / heard
+    inside = [int(np.flatnonzero(owner == p)[0]) for p in range(4)]
+    outside = int(np.flatnonzero(owner == heir)[0])
     picks = {}
     for me in range(3):
         r = VNS(me, g, 4, np.random.default_rng(1))
-        r.on_start(int(np.flatnonzero(owner == me)[0]), 0.0)
+        r.on_start(inside[me], 0.0)
         for s in range(4):
-            if s != me:
-                r._last_heard[s] = (0, 1, t - (window + 1.0 if s == gone else 10.0))
+            if s == me:
+                continue
+            if s != gone:
+                r._last_heard[s] = (inside[s], inside[s], t - 10.0)
+            elif why == "silent":
+                r._last_heard[s] = (inside[s], inside[s], t - window - 1.0)
+            else:
+                r._last_heard[s] = (outside, outside, t - 10.0)
         r.n_heard, r.n_missed = 50, 150
         assert r.poor_radio(t), "a quarter of 200 announcements heard should be a poor radio"
         seen: list[np.ndarray] = []

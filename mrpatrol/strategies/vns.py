@@ -267,13 +267,15 @@ class VNS(NeuralStrategy):
         teammates presumed gone, with the network over them (no teammate's goal used: team
         proximity 0); the neighbour rule if they hold nothing but c.
 
-        A robot that has heard teammates presumes one gone once it has been unheard for
-        :data:`SILENT_INTERVALS` times the mean time between two of its heard messages
-        (a mean edge's travel ÷ the share of announcements heard; never heard: gone), and
-        a part whose robots are all presumed gone passes to the part with the nearest
-        centre that still has one (lowest part on ties): the survivors share out a failed
-        teammate's part instead of leaving it unpatrolled. A robot that never heard a
-        teammate presumes everyone alive (it cannot tell)."""
+        A robot that has heard teammates counts a teammate as holding its part while its
+        last heard message is at most :data:`SILENT_INTERVALS` mean intervals between its
+        heard messages old (a mean edge's travel ÷ the share of announcements heard) and
+        announced an edge touching that part. A part nobody holds — its robot failed, or
+        keeps its Voronoi cell elsewhere because its own estimate of the radio is better —
+        passes to the part with the nearest centre that is held (lowest part on ties): the
+        survivors share out a failed teammate's part instead of leaving it unpatrolled, and
+        robots that disagree about the radio do not leave a part to each other. A robot
+        that never heard a teammate presumes everyone in place (it cannot tell)."""
         owner = territories(self.graph, self.n_agents)
         gaps = territory_gaps(self.graph, self.n_agents)
         parts = len(gaps)
@@ -286,7 +288,8 @@ class VNS(NeuralStrategy):
             alive = np.zeros(parts, dtype=bool)
             alive[me % parts] = True
             for s in range(self.n_agents):
-                if s in heard and t - heard[s][2] <= window:
+                reached, nxt, at = heard.get(s, (0, 0, -np.inf))
+                if t - at <= window and (owner[reached] == s % parts or owner[nxt] == s % parts):
                     alive[s % parts] = True
             if not alive.all():
                 for p in np.flatnonzero(~alive):

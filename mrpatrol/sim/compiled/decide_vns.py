@@ -295,10 +295,9 @@ def poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min
 
 
 @njit(cache=True, nogil=True, inline="always")
-def inherit(hr, ht, counts, a, t, k0, gaps, take, silent, mean_edge, speed):
+def inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, speed):
     """``VNS._territory_step``'s parts: ``take[p]`` for the robot's own part ``a % parts`` and
-    for each part whose robots are all presumed gone (unheard for ``silent`` mean intervals
-    between heard messages) and whose nearest centre with a robot left is the robot's (as
+    for each part nobody holds (:func:`_held`) whose nearest held centre is the robot's (as
     ``np.argmin``: the first on ties). A robot that never heard a teammate keeps its own."""
     parts = take.shape[0]
     mine = a % parts
@@ -311,11 +310,12 @@ def inherit(hr, ht, counts, a, t, k0, gaps, take, silent, mean_edge, speed):
     total = counts[a, 0] + counts[a, 1]
     window = silent * mean_edge * total / (heard * speed)
     for p in range(parts):
-        if _part_alive(hr, ht, a, t, k0, parts, mine, p, window):
+        if _held(hr, hg, ht, a, t, k0, owner, parts, mine, p, window):
             continue
-        best, best_d = 0, (gaps[p, 0] if _part_alive(hr, ht, a, t, k0, parts, mine, 0, window) else np.inf)
+        held0 = _held(hr, hg, ht, a, t, k0, owner, parts, mine, 0, window)
+        best, best_d = 0, (gaps[p, 0] if held0 else np.inf)
         for q in range(1, parts):
-            d = gaps[p, q] if _part_alive(hr, ht, a, t, k0, parts, mine, q, window) else np.inf
+            d = gaps[p, q] if _held(hr, hg, ht, a, t, k0, owner, parts, mine, q, window) else np.inf
             if d < best_d:
                 best, best_d = q, d
         if best == mine:
@@ -323,12 +323,14 @@ def inherit(hr, ht, counts, a, t, k0, gaps, take, silent, mean_edge, speed):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _part_alive(hr, ht, a, t, k0, parts, mine, p, window):
-    """Whether part ``p`` has a robot robot ``a`` does not presume gone (its own: always)."""
+def _held(hr, hg, ht, a, t, k0, owner, parts, mine, p, window):
+    """Whether robot ``a`` counts part ``p`` as held (its own: always): one of the part's
+    robots was heard at most ``window`` ago announcing an edge that touches the part."""
     if p == mine:
         return True
-    for s in range(k0):  # noqa: SIM110 (numba compiles no generator in any())
-        if s % parts == p and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
+    for s in range(k0):
+        if (s % parts == p and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window
+                and (owner[hr[a, s]] == p or owner[hg[a, s]] == p)):
             return True
     return False
 
@@ -366,7 +368,7 @@ def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, take, owner, indptr
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, ht, counts, t_start, k0, use_territories,
+def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, hg, ht, counts, t_start, k0, use_territories,
            owner, gaps, take, poor_share, poor_min, silent, mean_edge, a, c, t, inv_imax, inv_delta, penalty,
            slack, speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
     """Robot ``a``'s next vertex at ``c``: ``_long_range_step`` when ``go_long`` (a lone robot,
@@ -378,7 +380,7 @@ def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, ht, counts, t_s
     if not go_long:
         if use_territories and take.shape[0] > 0 and poor_radio(hr, counts, a, t, t_start, speed, inv_delta,
                                                                 poor_share, poor_min):
-            inherit(hr, ht, counts, a, t, k0, gaps, take, silent, mean_edge, speed)
+            inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, speed)
             return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, take, owner, indptr,
                                   indices, nbdist, dmat, neurons, team)
         nobody = True

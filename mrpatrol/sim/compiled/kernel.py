@@ -497,10 +497,10 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                 if go_long:  # the distances of the map the robot knows
                     dist_now = ms_dist[loaded] if changed else dmat
                 if vns:  # (VNS with map events runs on the Python engine: the static map)
-                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, heard_r, heard_t,
-                                   vcounts, t_start[a], k0, vterr, ms_off, ms_par, vtake, vpoor, vpoor_min,
-                                   vsilent, vmean, a, v, t, inv_imax, inv_delta[a], penalty, vslack, speed,
-                                   indptr, indices, lengths, nbdist, dmat, neurons, team)
+                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, heard_r, heard_g,
+                                   heard_t, vcounts, t_start[a], k0, vterr, ms_off, ms_par, vtake, vpoor,
+                                   vpoor_min, vsilent, vmean, a, v, t, inv_imax, inv_delta[a], penalty,
+                                   vslack, speed, indptr, indices, lengths, nbdist, dmat, neurons, team)
                 elif go_long and is_suns:
                     nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dist_now, changed, indptr,
                                             indices, nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)

@@ -89,7 +89,7 @@ GOLDEN = {
     # hears under a third of its teammates' announcements, VNS.poor_radio)
     "vns/grid/ideal/3/1": "16d7a701abe95bf4ffc19a55d35507336374aa425498c6afa891b72361cb6f03",
     "vns/irregular/loss_delay/4/2": "8114392af8180cfddd537c11794677701c9ca46ea49e2e2e109424d65375575f",
-    "vns/irregular/pm_range_noise/3/3": "dd1c03d0f7c9842fe10c2e4fe955582b856ed1411d9494e81e28e36f1597df6c",
+    "vns/irregular/pm_range_noise/3/3": "5eb995950b29ff0051f9f67e06471d0c362bbf9062a8076053a815ec132f02b2",
     "vns/grid/slow_range/2/4": "f99f24acc07e3f3157e3321a5cc39f3ff8d4490af532240b9e5fdf6d0e4fe5a6",
     "suns/DIAG_floor1/ideal/12/0": "d8763f8b511b23402e8f5f277076d63184ba80c32db227a8f36dc8d58e647558",
     "sebs/DIAG_floor1/loss_delay/12/0": "e449ef493446d4bd1b1307cf35bcdde4892065edc0c5853824989c76ae495df5",

@@ -343,3 +343,24 @@ def test_territories_false_is_vns_before_the_territory_rule() -> None:
                           duration=1800.0, territories=False, **SETTINGS["pm_range_noise"])
     want = "4bc7b43238b332411e64e02871f4b407d6d410080a37d40ee955de604c909479"
     assert trace_digest(r.trace) == want, "territories=False should give VNS's trace before the rule"
+
+
+def test_a_teammate_heard_in_a_part_nobody_was_heard_from_still_holds_its_own() -> None:
+    """A territory robot that inherited a silent teammate's part is heard there, outside its
+    own part: that must not make its own part look abandoned (a cascade would follow),
+    while being heard in a part whose robot is heard is."""
+    from mrpatrol.strategies.territories import territories
+
+    g = generators.grid(8, 8, 5.0)
+    owner = territories(g, 4)
+    inside = [int(np.flatnonzero(owner == p)[0]) for p in range(4)]
+    r = VNS(0, g, 4, np.random.default_rng(1))
+    r.on_start(inside[0], 0.0)
+    t, window = 5000.0, 100.0
+    recent = np.array([True, True, False, True])  # robot 2 unheard for longer than the window
+    r._last_heard[3] = (inside[2], inside[2], t - 10.0)
+    assert r._holds(3, 3, owner, recent, t, window), "heard in a silent robot's part: still holds its own"
+    r._last_heard[3] = (inside[1], inside[1], t - 10.0)
+    assert not r._holds(3, 3, owner, recent, t, window), "heard in a held part: its own part is not held"
+    r._last_heard[3] = (inside[3], inside[3], t - window - 1.0)
+    assert not r._holds(3, 3, owner, recent, t, window), "unheard for longer than the window: not held"

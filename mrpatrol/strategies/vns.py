@@ -270,11 +270,13 @@ class VNS(NeuralStrategy):
         A robot that has heard teammates counts a teammate as holding its part while its
         last heard message is at most :data:`SILENT_INTERVALS` mean intervals between its
         heard messages old (a mean edge's travel ÷ the share of announcements heard) and
-        announced an edge touching that part. A part nobody holds — its robot failed, or
-        keeps its Voronoi cell elsewhere because its own estimate of the radio is better —
-        passes to the part with the nearest centre that is held (lowest part on ties): the
-        survivors share out a failed teammate's part instead of leaving it unpatrolled, and
-        robots that disagree about the radio do not leave a part to each other. A robot
+        announced an edge touching that part, or touching a part none of whose robots was
+        heard within that time (one it may have inherited; :meth:`_holds`). A part nobody
+        holds — its robot failed, or keeps its Voronoi cell elsewhere because its own
+        estimate of the radio is better — passes to the part with the nearest centre that
+        is held (lowest part on ties): the survivors share out a failed teammate's part
+        instead of leaving it unpatrolled, and robots that disagree about the radio do not
+        leave a part to each other. A robot
         that never heard a teammate presumes everyone in place (it cannot tell)."""
         owner = territories(self.graph, self.n_agents)
         gaps = territory_gaps(self.graph, self.n_agents)
@@ -285,12 +287,16 @@ class VNS(NeuralStrategy):
             heard = self._last_heard
             total = self.n_heard + self.n_missed
             window = SILENT_INTERVALS * self.graph.mean_edge_length * total / (self.n_heard * self.speed)
-            alive = np.zeros(parts, dtype=bool)
-            alive[me % parts] = True
+            recent = np.zeros(parts, dtype=bool)  # a robot of the part heard within the window
+            recent[me % parts] = True
             for s in range(self.n_agents):
-                reached, nxt, at = heard.get(s, (0, 0, -np.inf))
-                if t - at <= window and (owner[reached] == s % parts or owner[nxt] == s % parts):
-                    alive[s % parts] = True
+                if s in heard and t - heard[s][2] <= window:
+                    recent[s % parts] = True
+            alive = recent.copy()  # ... and heard where it holds its part
+            for p in np.flatnonzero(recent):
+                if p != me % parts:
+                    alive[p] = any(self._holds(s, p, owner, recent, t, window)
+                                   for s in range(p, self.n_agents, parts))
             if not alive.all():
                 for p in np.flatnonzero(~alive):
                     d = np.where(alive, gaps[p], np.inf)
@@ -304,6 +310,18 @@ class VNS(NeuralStrategy):
         if not mine.any():
             return super()._local_step(c, t, inv_imax)
         return self._aim(c, row, idle, mine, np.full(len(row), np.inf))
+
+    def _holds(self, s: int, p: int, owner: np.ndarray, recent: np.ndarray, t: float,
+               window: float) -> bool:
+        """Teammate ``s`` holds its part ``p``: heard within ``window``, announcing an edge
+        that touches ``p`` or a part no robot was heard from within it (an inherited part)."""
+        if s == self.agent_id or s not in self._last_heard:
+            return False
+        reached, nxt, at = self._last_heard[s]
+        if t - at > window:
+            return False
+        q, r = owner[reached], owner[nxt]
+        return q == p or r == p or not recent[q] or not recent[r]
 
     def _long_range_step(self, c: int, t: float, inv_imax: float) -> int:
         return self._cell_step(c, t, inv_imax)

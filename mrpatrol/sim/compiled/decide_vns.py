@@ -298,7 +298,8 @@ def poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min
 def inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, speed):
     """``VNS._territory_step``'s parts: ``take[p]`` for the robot's own part ``a % parts`` and
     for each part nobody holds (:func:`_held`) whose nearest held centre is the robot's (as
-    ``np.argmin``: the first on ties). A robot that never heard a teammate keeps its own."""
+    ``np.argmin``: the first on ties). A robot that never heard a teammate keeps its own.
+    Quadratic in the team size per decision under a poor radio (small teams: cheap)."""
     parts = take.shape[0]
     mine = a % parts
     for p in range(parts):
@@ -323,15 +324,30 @@ def inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, 
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _recent(hr, ht, a, t, k0, parts, mine, q, window):
+    """Whether a robot of part ``q`` was heard by robot ``a`` at most ``window`` ago (its own
+    part: always)."""
+    if q == mine:
+        return True
+    for s in range(k0):  # noqa: SIM110 (numba compiles no generator in any())
+        if s % parts == q and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _held(hr, hg, ht, a, t, k0, owner, parts, mine, p, window):
-    """Whether robot ``a`` counts part ``p`` as held (its own: always): one of the part's
-    robots was heard at most ``window`` ago announcing an edge that touches the part."""
+    """``VNS._holds`` for some robot of part ``p`` (robot ``a``'s own part: always held):
+    heard at most ``window`` ago announcing an edge that touches ``p`` or a part none of
+    whose robots was heard within ``window``."""
     if p == mine:
         return True
     for s in range(k0):
-        if (s % parts == p and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window
-                and (owner[hr[a, s]] == p or owner[hg[a, s]] == p)):
-            return True
+        if s % parts == p and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
+            q, r = owner[hr[a, s]], owner[hg[a, s]]
+            if (q == p or r == p or not _recent(hr, ht, a, t, k0, parts, mine, q, window)
+                    or not _recent(hr, ht, a, t, k0, parts, mine, r, window)):
+                return True
     return False
 
 

@@ -133,45 +133,55 @@ def _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _missed(r0, g0, t0, t1, speed, mean_edge, indptr, indices, lengths):
-    """``VNS._missed``: the announcements a sender made between ``intent(r0, g0)`` heard at
-    ``t0`` and its next message heard at ``t1`` — the distance beyond its announced edge at
-    the receiver's speed, in mean edge lengths, rounded."""
-    arc = _arc(r0, g0, indptr, indices)
-    walked = speed * (t1 - t0) - (lengths[arc] if arc >= 0 else 0.0)
+def _missed(edge, t0, t1, speed, mean_edge):
+    """``VNS._missed``: the announcements a sender made between a message heard at ``t0``
+    announcing an edge of length ``edge`` and its next message heard at ``t1`` — the
+    distance beyond that edge at the receiver's speed, in mean edge lengths, rounded."""
+    walked = speed * (t1 - t0) - edge
     return int(walked / mean_edge + 0.5) if walked > 0 else 0
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _edge(reached, nxt, indptr, indices, lengths):
+    """The length of the announced edge ``reached → nxt`` (0 if it is none: a wait)."""
+    arc = _arc(reached, nxt, indptr, indices)
+    return lengths[arc] if arc >= 0 else 0.0
+
+
 @njit(cache=True, nogil=True, _nrt=False)
-def hear(hr, hg, ht, counts, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, mean_edge, r,
-         s, reached, nxt, t):
+def hear(hr, hg, ht, hl, counts, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, mean_edge,
+         r, s, reached, nxt, t):
     """``VNS.read_inbox`` for robot ``r`` hearing ``intent(reached, nxt)`` from ``s`` at ``t``:
-    record it as the sender's last heard intention, count it (``counts[r] = (heard,
-    missed)``, ``VNS.n_heard`` / ``n_missed``) and, when it does not start where the
-    previous one ended (messages lost in between), infer the path in between."""
-    r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
+    record it as the sender's last heard intention (``hl``: its edge's length), count it
+    (``counts[r] = (heard, missed)``, ``VNS.n_heard`` / ``n_missed``) and, when it does not
+    start where the previous one ended (messages lost in between), infer the path in
+    between."""
+    r0, g0, t0, e0 = hr[r, s], hg[r, s], ht[r, s], hl[r, s]
     hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
+    hl[r, s] = _edge(reached, nxt, indptr, indices, lengths)
     counts[r, 0] += 1
     if r0 >= 0:
-        counts[r, 1] += _missed(r0, g0, t0, t, speed, mean_edge, indptr, indices, lengths)
+        counts[r, 1] += _missed(e0, t0, t, speed, mean_edge)
         if g0 != reached:
             _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0,
                         reached, t)
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def hear_all(hr, hg, ht, counts, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, mean_edge,
-             rbuf, nr, s, reached, nxt, t):
+def hear_all(hr, hg, ht, hl, counts, last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed,
+             mean_edge, rbuf, nr, s, reached, nxt, t):
     """:func:`hear` for the receivers ``rbuf[:nr]`` of one message. The body repeats
     ``hear``'s on purpose: an (inlined) call per receiver costs a reference-count update
-    per array argument, which made the 6 h · 12-robot DIAG_floor1 run twice as slow."""
+    per array argument, which made the 6 h · 12-robot DIAG_floor1 run twice as slow. The
+    announced edge's length is looked up once per message."""
+    elen = _edge(reached, nxt, indptr, indices, lengths)
     for i in range(nr):
         r = rbuf[i]
-        r0, g0, t0 = hr[r, s], hg[r, s], ht[r, s]
-        hr[r, s], hg[r, s], ht[r, s] = reached, nxt, t
+        r0, g0, t0, e0 = hr[r, s], hg[r, s], ht[r, s], hl[r, s]
+        hr[r, s], hg[r, s], ht[r, s], hl[r, s] = reached, nxt, t, elen
         counts[r, 0] += 1
         if r0 >= 0:
-            counts[r, 1] += _missed(r0, g0, t0, t, speed, mean_edge, indptr, indices, lengths)
+            counts[r, 1] += _missed(e0, t0, t, speed, mean_edge)
             if g0 != reached:
                 _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed, r, r0, g0, t0,
                             reached, t)
@@ -279,16 +289,11 @@ def cell_step(last, cnt, a, c, t, inv_imax, k, penalty, slack, stale, indptr, in
 
 
 @njit(cache=True, nogil=True, inline="always")
-def poor_radio(hr, counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
+def poor_radio(counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
     """``VNS.poor_radio``: robot ``a`` has heard no teammate since its start (``t_start``)
     for δ of travel, or fewer than ``poor_share`` of the announcements it counted (at
     least ``poor_min``)."""
-    ever = False
-    for s in range(hr.shape[1]):
-        if s != a and hr[a, s] >= 0:
-            ever = True
-            break
-    if not ever:
+    if counts[a, 0] == 0:  # never heard a teammate (every heard message counts)
         return speed * (t - t_start) >= 1.0 / inv_delta
     total = counts[a, 0] + counts[a, 1]
     return total >= poor_min and counts[a, 0] < poor_share * total
@@ -384,21 +389,29 @@ def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, take, owner, indptr
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, hr, hg, ht, counts, t_start, k0, use_territories,
-           owner, gaps, take, poor_share, poor_min, silent, mean_edge, a, c, t, inv_imax, inv_delta, penalty,
-           slack, speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
+def territory_decide(last, intent, cnt, deliv, sarc, has_ttl, hr, hg, ht, counts, k0, owner, gaps, take,
+                     silent, mean_edge, a, c, t, inv_imax, inv_delta, penalty, speed, indptr, indices,
+                     lengths, nbdist, dmat, neurons, team):
+    """``VNS._local_step`` under a poor radio (the kernel asks :func:`poor_radio` first):
+    :func:`inherit`, then :func:`territory_step` (``team`` filled by :func:`team_distance`
+    for its neighbour-rule fallback, as ``VNS.neighbour_utilities`` does). A call of its
+    own, apart from :func:`decide`: every array argument of a call is copied field by
+    field, and these made every VNS decision 20 % slower."""
+    team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team)
+    inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, speed)
+    return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, take, owner, indptr, indices,
+                          nbdist, dmat, neurons, team)
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, c, t, inv_imax, inv_delta, penalty, slack,
+           speed, indptr, indices, lengths, nbdist, dmat, neurons, team):
     """Robot ``a``'s next vertex at ``c``: ``_long_range_step`` when ``go_long`` (a lone robot,
-    or ``long_range="no_intentions"`` with nobody heard), else ``VNS._local_step``: its
-    territory (part ``a % parts`` of ``owner`` and those it inherits, :func:`inherit`)
-    under a poor radio (``use_territories``), the neighbour rule while it knows no
-    teammate's goal, else its cell."""
+    or ``long_range="no_intentions"`` with nobody heard), else ``VNS._local_step`` with a
+    radio that is not poor (else :func:`territory_decide`): the neighbour rule while it
+    knows no teammate's goal, else its cell."""
     stale = team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team)
     if not go_long:
-        if use_territories and take.shape[0] > 0 and poor_radio(hr, counts, a, t, t_start, speed, inv_delta,
-                                                                poor_share, poor_min):
-            inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, speed)
-            return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, take, owner, indptr,
-                                  indices, nbdist, dmat, neurons, team)
         nobody = True
         for i in range(intent.shape[1]):
             if i != a and intent[a, i] >= 0:

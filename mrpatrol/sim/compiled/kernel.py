@@ -234,6 +234,7 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
     heard_r = np.full((kv, kv), -1, dtype=np.int64)
     heard_g = np.full((kv, kv), -1, dtype=np.int64)
     heard_t = np.zeros((kv, kv))
+    heard_l = np.zeros((kv, kv))  # the announced edge's length (VNS._missed)
     team = np.empty(n if vns else 0)
     vslack = fpar[F_VNS_SLACK]
     # VNS.poor_radio: per robot (heard, missed) announcements and its start time; the
@@ -418,9 +419,9 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                                    s, msg[payload, 1], msg[payload, 2], msg[payload, 3], t)
                 else:
                     if vns:
-                        V.hear(heard_r, heard_g, heard_t, vcounts, last, amin, link, lru, ms_nh[cur], indptr,
-                               indices, lengths, dmat, speed, vmean, a, s, msg[payload, 1], msg[payload, 2],
-                               t)
+                        V.hear(heard_r, heard_g, heard_t, heard_l, vcounts, last, amin, link, lru, ms_nh[cur],
+                               indptr, indices, lengths, dmat, speed, vmean, a, s, msg[payload, 1],
+                               msg[payload, 2], t)
                     D.apply_intent(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, a, s,
                                    msg[payload, 1], msg[payload, 2], msg[payload, 1 if changed else 3], t)
                 continue
@@ -496,11 +497,16 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                             break
                 if go_long:  # the distances of the map the robot knows
                     dist_now = ms_dist[loaded] if changed else dmat
-                if vns:  # (VNS with map events runs on the Python engine: the static map)
-                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, heard_r, heard_g,
-                                   heard_t, vcounts, t_start[a], k0, vterr, ms_off, ms_par, vtake, vpoor,
-                                   vpoor_min, vsilent, vmean, a, v, t, inv_imax, inv_delta[a], penalty,
-                                   vslack, speed, indptr, indices, lengths, nbdist, dmat, neurons, team)
+                if vns and not go_long and vterr and len(vtake) > 0 and V.poor_radio(
+                        vcounts, a, t, t_start[a], speed, inv_delta[a], vpoor, vpoor_min):
+                    nxt = V.territory_decide(last, intent, cnt, deliv, sarc, has_ttl, heard_r, heard_g,
+                                             heard_t, vcounts, k0, ms_off, ms_par, vtake, vsilent, vmean, a,
+                                             v, t, inv_imax, inv_delta[a], penalty, speed, indptr, indices,
+                                             lengths, nbdist, dmat, neurons, team)
+                elif vns:  # (VNS with map events runs on the Python engine: the static map)
+                    nxt = V.decide(go_long, last, intent, cnt, deliv, sarc, has_ttl, a, v, t, inv_imax,
+                                   inv_delta[a], penalty, vslack, speed, indptr, indices, lengths, nbdist,
+                                   dmat, neurons, team)
                 elif go_long and is_suns:
                     nxt = D.suns_long_range(last, a, v, t, inv_imax, inv_delta[a], dist_now, changed, indptr,
                                             indices, nbdist, f1, f2, c0, c1, slope, ob1, ob2, efeat)
@@ -529,8 +535,9 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                                        nr, a, v, nxt, arc, t)
                     else:
                         if vns:
-                            V.hear_all(heard_r, heard_g, heard_t, vcounts, last, amin, link, lru, ms_nh[cur],
-                                       indptr, indices, lengths, dmat, speed, vmean, rbuf, nr, a, v, nxt, t)
+                            V.hear_all(heard_r, heard_g, heard_t, heard_l, vcounts, last, amin, link, lru,
+                                       ms_nh[cur], indptr, indices, lengths, dmat, speed, vmean, rbuf, nr, a,
+                                       v, nxt, t)
                         D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr, a,
                                       v, nxt, arc, t)
                     if lone:
@@ -573,7 +580,7 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                                            rbuf, nr, a, v, nxt, arc, t)
                         else:
                             if vns:
-                                V.hear_all(heard_r, heard_g, heard_t, vcounts, last, amin, link, lru,
+                                V.hear_all(heard_r, heard_g, heard_t, heard_l, vcounts, last, amin, link, lru,
                                            ms_nh[cur], indptr, indices, lengths, dmat, speed, vmean, rbuf, nr,
                                            a, v, nxt, t)
                             D.deliver_all(last, amin, link, lru, intent, cnt, deliv, sarc, has_ttl, rbuf, nr,

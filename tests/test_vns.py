@@ -151,6 +151,32 @@ def test_the_shipped_weights_score_their_recorded_search_objective() -> None:
     assert got == meta["objective"], f"re-scored {got!r}, the file records {meta['objective']!r}"
 
 
+def test_the_recorded_search_rederives_the_shipped_weights_bit_for_bit() -> None:
+    """The packaged weights are exactly what their recorded command writes: the CMA-ES
+    search of ``meta.command`` (start file, search set, losses, free indices, 10 × 10
+    candidates, seed 0) run again gives the same numbers (about 10 s on the compiled
+    engine)."""
+    from pathlib import Path
+
+    from mrpatrol.learn.mns_search import SearchSet
+    from mrpatrol.learn.vns_search import search_vns, team_indices
+
+    doc = json.loads(default_vns_path().read_text())
+    meta = doc["meta"]
+    cmd = meta["command"].split()
+    opt = {cmd[i]: cmd[i + 1] for i in range(len(cmd) - 1) if cmd[i].startswith("--")}
+    root = Path(__file__).resolve().parents[1]
+    start = load_vns_weights(root / meta["start"])
+    free = team_indices(start, int(opt["--frozen-neurons"]))
+    assert free == meta["free_indices"], f"free indices {free}, recorded {meta['free_indices']}"
+    res = search_vns(start, SearchSet(**meta["search_set"]), losses=tuple(meta["losses"]),
+                     generations=int(opt["--generations"]), sigma=float(opt["--sigma"]),
+                     popsize=int(opt["--popsize"]), seed=int(opt["--seed"]), free=free)
+    assert res.score == meta["objective"], f"search best {res.score!r}, recorded {meta['objective']!r}"
+    shipped = load_vns_weights(default_vns_path())
+    assert res.weights == shipped, "the re-run search found other weights than the packaged ones"
+
+
 def test_a_team_robot_that_knows_no_teammates_goal_uses_the_neighbour_rule() -> None:
     """A VNS robot of a team that heard teammates, but holds no goal of theirs now (their
     intentions expired), knows no teammate: its cell would be the whole graph and the team

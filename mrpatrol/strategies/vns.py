@@ -21,9 +21,14 @@ each robot the teammates' announced goals, and at each vertex c it
    ``intention_penalty`` per announcing robot) if its cell holds no vertex but c, while the
    teammates' positions are stale (a teammate unheard for longer than δ of travel is
    presumed gone and left out), and whenever a robot of a team knows no teammate's goal
-   (at its first decision, or when every message is lost: without this rule every robot's
-   cell would be the whole graph and the team would chase one idlest vertex);
-5. broadcasts ``intent(reached=c, next=w)`` as SUNS/MNS do (a lone robot sends nothing).
+   (at its first decision, or when its teammates' intentions expired: without this rule
+   every robot's cell would be the whole graph and the team would chase one idlest vertex);
+5. under a poor radio (:meth:`VNS.poor_radio`: nobody heard since its start for δ of
+   travel, or under a third of the teammates' announcements heard) patrols by territory
+   instead (:meth:`VNS._territory_step`): the network over its own part of a split every
+   teammate computes alike (:mod:`mrpatrol.strategies.territories`) and over the parts it
+   inherits from teammates no longer heard there (``territories=False``: the rules above);
+6. broadcasts ``intent(reached=c, next=w)`` as SUNS/MNS do (a lone robot sends nothing).
 
 Everything is decentralised: a robot's decision uses only its own idleness belief and the
 messages it received. A decision costs O(N·(k + 1)) numpy work (one distance row per known
@@ -276,8 +281,8 @@ class VNS(NeuralStrategy):
         estimate of the radio is better — passes to the part with the nearest centre that
         is held (lowest part on ties): the survivors share out a failed teammate's part
         instead of leaving it unpatrolled, and robots that disagree about the radio do not
-        leave a part to each other. A robot
-        that never heard a teammate presumes everyone in place (it cannot tell)."""
+        leave a part to each other. A robot that never heard a teammate presumes everyone
+        in place (it cannot tell)."""
         owner = territories(self.graph, self.n_agents)
         gaps = territory_gaps(self.graph, self.n_agents)
         parts = len(gaps)

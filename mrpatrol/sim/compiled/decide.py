@@ -29,6 +29,15 @@ from mrpatrol.sim.compiled.rng import pcg_integers
 
 
 @njit(cache=True, nogil=True, inline="always")
+def arc(v, w, indptr, indices):
+    """The arc v→w (its CSR index), or -1; a linear scan (degrees are small)."""
+    for k in range(indptr[v], indptr[v + 1]):
+        if indices[k] == w:
+            return k
+    return -1
+
+
+@njit(cache=True, nogil=True, inline="always")
 def to_back(link, r, v):
     """Move vertex ``v`` to the back of robot ``r``'s recency list (a circular doubly
     linked list with its sentinel at index ``n``; ``link[r, x] = (previous, next)``)."""

@@ -41,14 +41,6 @@ from mrpatrol.sim.compiled import decide as D
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _arc(v, w, indptr, indices):
-    for k in range(indptr[v], indptr[v + 1]):
-        if indices[k] == w:
-            return k
-    return -1
-
-
-@njit(cache=True, nogil=True, inline="always")
 def _y(neurons, i, x1, x2, x3):
     """Neuron ``i``: ``np.where(z > 0, z, alpha * z)`` of ``z = (x1·a + x2·b) + x3·g``."""
     z = x1 * neurons[i, 0] + x2 * neurons[i, 1] + x3 * neurons[i, 2]
@@ -114,7 +106,7 @@ def _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed
     whose new message, at ``t1``, starts at ``r1 != g0``; it assumes the sender went from g0
     to r1 along ``paths.path``, each vertex visited at the earliest time consistent with the
     old message, while that is before ``t1``."""
-    arc = _arc(r0, g0, indptr, indices)
+    arc = D.arc(r0, g0, indptr, indices)
     at = t0 + (lengths[arc] if arc >= 0 else dmat[r0, g0]) / speed
     if not at < t1:
         return
@@ -124,7 +116,7 @@ def _infer_path(last, amin, link, lru, nh, indptr, indices, lengths, dmat, speed
         v = nh[u, r1]
         if v == r1:
             return
-        arc = _arc(u, v, indptr, indices)
+        arc = D.arc(u, v, indptr, indices)
         at += (lengths[arc] if arc >= 0 else 0.0) / speed
         if not at < t1:
             return
@@ -144,7 +136,7 @@ def _missed(edge, t0, t1, speed, mean_edge):
 @njit(cache=True, nogil=True, inline="always")
 def _edge(reached, nxt, indptr, indices, lengths):
     """The length of the announced edge ``reached → nxt`` (0 if it is none: a wait)."""
-    arc = _arc(reached, nxt, indptr, indices)
+    arc = D.arc(reached, nxt, indptr, indices)
     return lengths[arc] if arc >= 0 else 0.0
 
 

@@ -20,6 +20,7 @@ from mrpatrol.sim.compiled import decide_cbls as DC
 from mrpatrol.sim.compiled import decide_vns as V
 from mrpatrol.sim.compiled import mapkernel as M
 from mrpatrol.sim.compiled.bus import _position, grow_msg, sign_off
+from mrpatrol.sim.compiled.decide import arc as _arc
 from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, heapify, make_key, pop, push
 from mrpatrol.sim.compiled.pack import (
     CBLS,
@@ -75,15 +76,6 @@ STAY_SECONDS = 1.0  # mrpatrol.sim.engine.STAY_SECONDS (checked by the tests)
 START_BIAS = 0.1  # mrpatrol.strategies.shared_idleness.START_BIAS (checked by the tests)
 #: above this many vertices the neural strategies' idlest vertex comes from recency lists
 LRU_MIN_VERTICES = 256
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _arc(v, w, indptr, indices):
-    """The arc v→w (its CSR index), or -1; a linear scan (degrees are small)."""
-    for k in range(indptr[v], indptr[v + 1]):
-        if indices[k] == w:
-            return k
-    return -1
 
 
 @njit(cache=True, nogil=True, inline="always")

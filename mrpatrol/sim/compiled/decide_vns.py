@@ -291,74 +291,63 @@ def poor_radio(counts, a, t, t_start, speed, inv_delta, poor_share, poor_min):
     return total >= poor_min and counts[a, 0] < poor_share * total
 
 
+#: rows of the poor-radio scratch array (``parts`` columns): parts with a robot heard
+#: lately, parts held, parts the robot patrols
+RECENT, HELD, TAKE = 0, 1, 2
+
+
 @njit(cache=True, nogil=True, inline="always")
-def inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, speed):
-    """``VNS._territory_step``'s parts: ``take[p]`` for the robot's own part ``a % parts`` and
-    for each part nobody holds (:func:`_held`) whose nearest held centre is the robot's (as
-    ``np.argmin``: the first on ties). A robot that never heard a teammate keeps its own.
-    Quadratic in the team size per decision under a poor radio (small teams: cheap)."""
-    parts = take.shape[0]
+def inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, parts_of, silent, mean_edge, speed):
+    """``VNS._territory_step``'s parts, in the ``(3, parts)`` scratch array ``parts_of``:
+    row :data:`RECENT`, a robot of the part heard at most the window ago (the robot's own
+    part: always); row :data:`HELD`, one of them heard announcing an edge that touches the
+    part or a part not recent (``VNS._holds``); row :data:`TAKE`, the robot's own part
+    ``a % parts`` and each part not held whose nearest held centre is the robot's (as
+    ``np.argmin``: the first on ties). A robot that never heard a teammate keeps its own."""
+    parts = parts_of.shape[1]
     mine = a % parts
     for p in range(parts):
-        take[p] = False
-    take[mine] = True
+        parts_of[TAKE, p] = p == mine
     heard = counts[a, 0]
     if heard == 0:
         return
     total = counts[a, 0] + counts[a, 1]
     window = silent * mean_edge * total / (heard * speed)
     for p in range(parts):
-        if _held(hr, hg, ht, a, t, k0, owner, parts, mine, p, window):
+        parts_of[RECENT, p] = p == mine
+        parts_of[HELD, p] = p == mine
+    for s in range(k0):
+        if s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
+            parts_of[RECENT, s % parts] = True
+    for s in range(k0):
+        p = s % parts
+        if p != mine and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
+            q, r = owner[hr[a, s]], owner[hg[a, s]]
+            if q == p or r == p or not parts_of[RECENT, q] or not parts_of[RECENT, r]:
+                parts_of[HELD, p] = True
+    for p in range(parts):
+        if parts_of[HELD, p]:
             continue
-        held0 = _held(hr, hg, ht, a, t, k0, owner, parts, mine, 0, window)
-        best, best_d = 0, (gaps[p, 0] if held0 else np.inf)
+        best, best_d = 0, (gaps[p, 0] if parts_of[HELD, 0] else np.inf)
         for q in range(1, parts):
-            d = gaps[p, q] if _held(hr, hg, ht, a, t, k0, owner, parts, mine, q, window) else np.inf
+            d = gaps[p, q] if parts_of[HELD, q] else np.inf
             if d < best_d:
                 best, best_d = q, d
         if best == mine:
-            take[p] = True
+            parts_of[TAKE, p] = True
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _recent(hr, ht, a, t, k0, parts, mine, q, window):
-    """Whether a robot of part ``q`` was heard by robot ``a`` at most ``window`` ago (its own
-    part: always)."""
-    if q == mine:
-        return True
-    for s in range(k0):  # noqa: SIM110 (numba compiles no generator in any())
-        if s % parts == q and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
-            return True
-    return False
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _held(hr, hg, ht, a, t, k0, owner, parts, mine, p, window):
-    """``VNS._holds`` for some robot of part ``p`` (robot ``a``'s own part: always held):
-    heard at most ``window`` ago announcing an edge that touches ``p`` or a part none of
-    whose robots was heard within ``window``."""
-    if p == mine:
-        return True
-    for s in range(k0):
-        if s % parts == p and s != a and hr[a, s] >= 0 and t - ht[a, s] <= window:
-            q, r = owner[hr[a, s]], owner[hg[a, s]]
-            if (q == p or r == p or not _recent(hr, ht, a, t, k0, parts, mine, q, window)
-                    or not _recent(hr, ht, a, t, k0, parts, mine, r, window)):
-                return True
-    return False
-
-
-@njit(cache=True, nogil=True, inline="always")
-def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, take, owner, indptr, indices, nbdist, dmat,
+def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, parts_of, owner, indptr, indices, nbdist, dmat,
                    neurons, team):
     """``VNS._territory_step``: the network's best vertex of the robot's parts (the vertices
-    v ≠ c with ``take[owner[v]]``, :func:`inherit`; team proximity 0), then the neighbour
-    minimising ``D(c,w) + D(w,T)``; the neighbour rule if they hold only c."""
+    v ≠ c with ``parts_of[TAKE, owner[v]]``, :func:`inherit`; team proximity 0), then the
+    neighbour minimising ``D(c,w) + D(w,T)``; the neighbour rule if they hold only c."""
     n = owner.shape[0]
     top = 0.0
     found = False
     for v in range(n):
-        if v != c and take[owner[v]]:
+        if v != c and parts_of[TAKE, owner[v]]:
             x = t - last[a, v]
             if not found or x > top:
                 top = x
@@ -370,7 +359,7 @@ def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, take, owner, indptr
     target = -1
     best_u = 0.0
     for v in range(n):
-        if v != c and take[owner[v]]:
+        if v != c and parts_of[TAKE, owner[v]]:
             x = t - last[a, v]
             if top > 0:
                 x *= scale
@@ -381,7 +370,7 @@ def territory_step(last, cnt, a, c, t, inv_imax, k, penalty, take, owner, indptr
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def territory_decide(last, intent, cnt, deliv, sarc, has_ttl, hr, hg, ht, counts, k0, owner, gaps, take,
+def territory_decide(last, intent, cnt, deliv, sarc, has_ttl, hr, hg, ht, counts, k0, owner, gaps, parts_of,
                      silent, mean_edge, a, c, t, inv_imax, inv_delta, penalty, speed, indptr, indices,
                      lengths, nbdist, dmat, neurons, team):
     """``VNS._local_step`` under a poor radio (the kernel asks :func:`poor_radio` first):
@@ -390,8 +379,8 @@ def territory_decide(last, intent, cnt, deliv, sarc, has_ttl, hr, hg, ht, counts
     own, apart from :func:`decide`: every array argument of a call is copied field by
     field, and these made every VNS decision 20 % slower."""
     team_distance(intent, deliv, sarc, has_ttl, lengths, dmat, speed, inv_delta, a, t, team)
-    inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, take, silent, mean_edge, speed)
-    return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, take, owner, indptr, indices,
+    inherit(hr, hg, ht, counts, a, t, k0, owner, gaps, parts_of, silent, mean_edge, speed)
+    return territory_step(last, cnt, a, c, t, inv_imax, inv_delta, penalty, parts_of, owner, indptr, indices,
                           nbdist, dmat, neurons, team)
 
 

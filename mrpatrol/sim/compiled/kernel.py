@@ -236,7 +236,7 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
     t_start = np.zeros(k)
     vmean, vpoor, vpoor_min = fpar[F_VNS_MEAN_EDGE], fpar[F_VNS_POOR], fpar[F_VNS_POOR_MIN]
     vsilent, vterr = fpar[F_VNS_SILENT], ipar[I_VNS_TERRITORIES] != 0
-    vtake = np.zeros(ms_par.shape[0] if vns else 0, dtype=np.bool_)  # the parts a robot patrols
+    vparts = np.zeros((3, ms_par.shape[0] if vns else 0), dtype=np.bool_)  # decide_vns.inherit's scratch
     alive = np.ones(k, dtype=np.bool_)
     ndead = np.int64(0)
     nfail, nf = len(fail_t), 0
@@ -489,10 +489,10 @@ def _run(code, indptr, indices, lengths, positions, nbdist, direct, hop_keys, ho
                             break
                 if go_long:  # the distances of the map the robot knows
                     dist_now = ms_dist[loaded] if changed else dmat
-                if vns and not go_long and vterr and len(vtake) > 0 and V.poor_radio(
+                if vns and not go_long and vterr and vparts.shape[1] > 0 and V.poor_radio(
                         vcounts, a, t, t_start[a], speed, inv_delta[a], vpoor, vpoor_min):
                     nxt = V.territory_decide(last, intent, cnt, deliv, sarc, has_ttl, heard_r, heard_g,
-                                             heard_t, vcounts, k0, ms_off, ms_par, vtake, vsilent, vmean, a,
+                                             heard_t, vcounts, k0, ms_off, ms_par, vparts, vsilent, vmean, a,
                                              v, t, inv_imax, inv_delta[a], penalty, speed, indptr, indices,
                                              lengths, nbdist, dmat, neurons, team)
                 elif vns:  # (VNS with map events runs on the Python engine: the static map)

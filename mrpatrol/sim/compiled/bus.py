@@ -83,30 +83,29 @@ def filter_copies(s, t, rbuf, nr, lost, has_range, range2, leg, loss, per_messag
 
 
 @njit(cache=True, nogil=True)
-def sign_off(r, t, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range, range2, leg, loss,
-             per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n, delay, lone, heard,
-             ht, hk, hp, hsize, msg, nm, seq):
-    """Robot ``r``'s ``leaving`` broadcast at ``t`` (``OpenWorld._fail`` with ``announce``):
-    counted, filtered and delivered (or scheduled: a row ``(r, -1, -1, -1)`` of the delayed
-    messages) like an intention, with nothing for the receivers to apply but a non-empty
-    inbox (``heard``). Returns the heap, its size, the message table, its rows and ``seq``."""
-    sent[r] += 1
-    nr = recipients(r, kcur, alive, rbuf)
-    lost[r] += ndead
+def broadcast(s, t, kcur, alive, ndead, rbuf, sent, lost, ideal, has_range, range2, leg, loss, per_message,
+              mt, radio_i, radio_f, radio_mt, radio_gs, radio_n):
+    """A broadcast of robot ``s`` at ``t`` counted as sent, its receivers in ``rbuf`` (the
+    failed robots counted as lost) filtered by the comm model; returns how many are left."""
+    sent[s] += 1
+    nr = recipients(s, kcur, alive, rbuf)
+    lost[s] += ndead
     if not ideal:
-        nr = filter_copies(r, t, rbuf, nr, lost, has_range, range2, leg, loss, per_message, mt,
+        nr = filter_copies(s, t, rbuf, nr, lost, has_range, range2, leg, loss, per_message, mt,
                            radio_i, radio_f, radio_mt, radio_gs, radio_n)
-    if delay == 0.0:
-        delivered[r] += nr
-        if lone:
-            for i in range(nr):
-                heard[rbuf[i]] = True
-        return ht, hk, hp, hsize, msg, nm, seq
+    return nr
+
+
+@njit(cache=True, nogil=True)
+def schedule(t, delay, rbuf, nr, ht, hk, hp, hsize, msg, nm, seq, c0, c1, c2, c3):
+    """A delayed broadcast: the row ``(c0, c1, c2, c3)`` of the message table and one
+    delivery event at ``t + delay`` per receiver in ``rbuf[:nr]`` (nothing without receivers).
+    Returns the heap, its size, the message table, its rows and ``seq``."""
     if nr == 0:
         return ht, hk, hp, hsize, msg, nm, seq
     if nm == len(msg):
         msg = grow_msg(msg, nm)
-    msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = r, -1, -1, -1
+    msg[nm, 0], msg[nm, 1], msg[nm, 2], msg[nm, 3] = c0, c1, c2, c3
     for i in range(nr):
         seq += 1
         if hsize == len(ht):
@@ -114,3 +113,22 @@ def sign_off(r, t, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_r
         push(ht, hk, hp, hsize, t + delay, make_key(DELIVER, rbuf[i], seq), nm)
         hsize += 1
     return ht, hk, hp, hsize, msg, nm + 1, seq
+
+
+@njit(cache=True, nogil=True)
+def sign_off(r, t, kcur, alive, ndead, rbuf, sent, delivered, lost, ideal, has_range, range2, leg, loss,
+             per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n, delay, lone, heard,
+             ht, hk, hp, hsize, msg, nm, seq):
+    """Robot ``r``'s ``leaving`` broadcast at ``t`` (``OpenWorld._fail`` with ``announce``):
+    counted, filtered and delivered (or scheduled: a row ``(r, -1, -1, -1)`` of the delayed
+    messages) like an intention, with nothing for the receivers to apply but a non-empty
+    inbox (``heard``). Returns the heap, its size, the message table, its rows and ``seq``."""
+    nr = broadcast(r, t, kcur, alive, ndead, rbuf, sent, lost, ideal, has_range, range2, leg, loss,
+                   per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n)
+    if delay == 0.0:
+        delivered[r] += nr
+        if lone:
+            for i in range(nr):
+                heard[rbuf[i]] = True
+        return ht, hk, hp, hsize, msg, nm, seq
+    return schedule(t, delay, rbuf, nr, ht, hk, hp, hsize, msg, nm, seq, r, -1, -1, -1)

@@ -13,8 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
-from mrpatrol.sim.compiled.bus import filter_copies, grow_msg, recipients
-from mrpatrol.sim.compiled.heap import ARRIVE, DELIVER, grow, heapify, make_key, push
+from mrpatrol.sim.compiled.bus import broadcast, schedule
+from mrpatrol.sim.compiled.heap import ARRIVE, grow, heapify, make_key, push
 
 
 @njit(cache=True, nogil=True)
@@ -235,31 +235,16 @@ def share(a, t, state, mask, kcur, alive, ndead, rbuf, sent, delivered, lost, id
     changed is reset when ``reset``) or scheduled as a row ``(a, -2, state | mask << 32,
     bits of t)`` of the delayed messages (:func:`hear_row`). Returns the heap, its size, the
     message table, its rows and ``seq``."""
-    sent[a] += 1
-    nr = recipients(a, kcur, alive, rbuf)
-    lost[a] += ndead
-    if not ideal:
-        nr = filter_copies(a, t, rbuf, nr, lost, has_range, range2, leg, loss, per_message, mt,
-                           radio_i, radio_f, radio_mt, radio_gs, radio_n)
+    nr = broadcast(a, t, kcur, alive, ndead, rbuf, sent, lost, ideal, has_range, range2, leg, loss,
+                   per_message, mt, radio_i, radio_f, radio_mt, radio_gs, radio_n)
     if delay == 0.0:
         delivered[a] += nr
         for i in range(nr):
             if hear(rbuf[i], state, mask, t, known, seen, ms_edges) and reset:
                 next_check[rbuf[i]] = -np.inf
         return ht, hk, hp, hsize, msg, nm, seq
-    if nr == 0:
-        return ht, hk, hp, hsize, msg, nm, seq
-    if nm == len(msg):
-        msg = grow_msg(msg, nm)
-    msg[nm, 0], msg[nm, 1], msg[nm, 2] = a, -2, state | (mask << 32)
-    msg[nm, 3] = np.array([t]).view(np.int64)[0]
-    for i in range(nr):
-        seq += 1
-        if hsize == len(ht):
-            ht, hk, hp = grow(ht, hk, hp, hsize)
-        push(ht, hk, hp, hsize, t + delay, make_key(DELIVER, rbuf[i], seq), nm)
-        hsize += 1
-    return ht, hk, hp, hsize, msg, nm + 1, seq
+    return schedule(t, delay, rbuf, nr, ht, hk, hp, hsize, msg, nm, seq, a, -2, state | (mask << 32),
+                    np.array([t]).view(np.int64)[0])
 
 
 @njit(cache=True, nogil=True)

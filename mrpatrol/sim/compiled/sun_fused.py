@@ -63,36 +63,6 @@ def _gather(x, b, n, lo, ne, cols, x0, x1, xs0, xs1):
 
 
 @njit(cache=True, nogil=True, fastmath=True)
-def _forward(x0, x1, n, lo, ne, indptr_g, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, s, m, s1, agg, pu, u):
-    """One network on state b (senders gathered): per edge the message pre-activation ``m``,
-    per vertex f1's output pre-activation ``s1``, the message sum ``agg``, the output
-    pre-activation ``pu`` and the utility ``u``."""
-    h1n, h2n = w1h.shape[0], w2h.shape[0]
-    for q in range(ne):
-        m[q] = 0
-    for k in range(h2n):
-        a0, a1, a2, o = w2h[k, 0], w2h[k, 1], w2h[k, 2], w2o[k]
-        for q in range(ne):
-            z = a0 * xs0[q] + a1 * xs1[q] + a2 * efeat[lo + q]
-            m[q] += o * _lk(z, s)
-    for i in range(n):
-        t = _F(0.0)
-        for q in range(indptr_g[i] - lo, indptr_g[i + 1] - lo):
-            t += _lk(m[q], s)
-        agg[i] = t
-        s1[i] = 0
-    for k in range(h1n):
-        a0, a1, o = w1h[k, 0], w1h[k, 1], w1o[k]
-        for i in range(n):
-            s1[i] += o * _lk(a0 * x0[i] + a1 * x1[i], s)
-    c0, c1 = c[0], c[1]
-    for i in range(n):
-        p = c0 * _lk(s1[i], s) + c1 * agg[i]
-        pu[i] = p
-        u[i] = _lk(p, s)
-
-
-@njit(cache=True, nogil=True, fastmath=True)
 def _messages(lo, ne, efeat, xs0, xs1, w2h, w2o, s, m):
     """Per edge the message pre-activation ``m`` of one network (senders gathered)."""
     for q in range(ne):
@@ -119,6 +89,20 @@ def _vertices(x0, x1, n, w1h, w1o, c, s, s1, agg, pu, u):
         p = c0 * _lk(s1[i], s) + c1 * agg[i]
         pu[i] = p
         u[i] = _lk(p, s)
+
+
+@njit(cache=True, nogil=True, fastmath=True)
+def _forward(x0, x1, n, lo, ne, indptr_g, efeat, xs0, xs1, w1h, w1o, w2h, w2o, c, s, m, s1, agg, pu, u):
+    """One network on state b (senders gathered): per edge the message pre-activation ``m``
+    (:func:`_messages`), per vertex the message sum ``agg``, then f1's output pre-activation
+    ``s1``, the output pre-activation ``pu`` and the utility ``u`` (:func:`_vertices`)."""
+    _messages(lo, ne, efeat, xs0, xs1, w2h, w2o, s, m)
+    for i in range(n):
+        t = _F(0.0)
+        for q in range(indptr_g[i] - lo, indptr_g[i + 1] - lo):
+            t += _lk(m[q], s)
+        agg[i] = t
+    _vertices(x0, x1, n, w1h, w1o, c, s, s1, agg, pu, u)
 
 
 @njit(cache=True, nogil=True, fastmath=True)

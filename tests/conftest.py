@@ -35,6 +35,28 @@ def map_path(name: str) -> Path:
     return need(MAPS / f"{name}.graph")
 
 
+@pytest.fixture
+def one_torch_thread():
+    """PyTorch on one thread for the test (the training tests' numbers assume it);
+    modules use it with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``."""
+    import torch
+
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
+def learn_graphs(seeds: list[int]) -> list:
+    """Small training graphs, one per seed: a grid, a random Euclidean graph or the
+    irregular test graph by ``seed % 3``."""
+    from mrpatrol import generators
+    from mrpatrol.testing import irregular_graph
+
+    return [generators.grid(2 + s % 3, 3, 2.0) if s % 3 == 0 else
+            generators.random_euclidean(12, 20, seed=s) if s % 3 == 1 else irregular_graph() for s in seeds]
+
+
 # In CI (``.ci/run`` sets MRPATROL_NO_SKIPS=1) a skipped test is an untested feature: the
 # browser, MP4 and shared-data tests must run there, so a skip fails the run instead.
 # MRPATROL_ALLOW_SKIPS=1 lifts this for a machine that cannot install chromium/ffmpeg.

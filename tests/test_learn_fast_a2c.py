@@ -20,13 +20,7 @@ pytest.importorskip("numba")
 from mrpatrol.errors import ConfigError  # noqa: E402
 from mrpatrol.learn.a2c import A2C, A2CConfig  # noqa: E402
 
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def losses(history: list[dict]) -> list[dict]:

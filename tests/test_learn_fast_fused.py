@@ -15,7 +15,6 @@ pytest.importorskip("numba")
 
 from torch.nn import functional as F  # noqa: E402
 
-from mrpatrol import generators  # noqa: E402
 from mrpatrol.errors import ConfigError  # noqa: E402
 from mrpatrol.graph.spec import resolve_map  # noqa: E402
 from mrpatrol.learn.a2c import A2C, A2CConfig, evaluate_policy  # noqa: E402
@@ -24,25 +23,16 @@ from mrpatrol.learn.fused import all_actions, max_edges, sun_params  # noqa: E40
 from mrpatrol.learn.graph_batch import GraphBatch  # noqa: E402
 from mrpatrol.models.torch_modules import TorchSUN  # noqa: E402
 from mrpatrol.sim.compiled.sun_fused import policy_step, update_grads, values  # noqa: E402
-from mrpatrol.testing import irregular_graph  # noqa: E402
+from tests.conftest import learn_graphs  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
-def graphs_of(seeds: list[int]):
-    return [generators.grid(2 + s % 3, 3, 2.0) if s % 3 == 0 else
-            generators.random_euclidean(12, 20, seed=s) if s % 3 == 1 else irregular_graph() for s in seeds]
 
 
 def problem(seeds, n_envs, seed, hidden, action_set):
     """Graphs, nets, a batch of padded states with current vertices, the torch masks."""
-    graphs = graphs_of(seeds)
+    graphs = learn_graphs(seeds)
     gen = torch.Generator().manual_seed(seed)
     actor, critic = TorchSUN(*hidden, generator=gen), TorchSUN(*hidden, generator=gen)
     batch = GraphBatch(graphs, n_envs, action_set)

@@ -12,37 +12,23 @@ torch = pytest.importorskip("torch", reason="the learn extra (PyTorch) is not in
 pytest.importorskip("safetensors", reason="the learn extra is not installed")
 pytest.importorskip("numba")
 
-from mrpatrol import generators  # noqa: E402
 from mrpatrol.graph.spec import resolve_map  # noqa: E402
 from mrpatrol.learn.a2c import A2C, A2CConfig, evaluate_policy  # noqa: E402
 from mrpatrol.learn.compiled_sun import PackedGraphs, compiled_sun  # noqa: E402
 from mrpatrol.learn.graph_batch import GraphBatch  # noqa: E402
 from mrpatrol.models.torch_modules import TorchSUN  # noqa: E402
-from mrpatrol.testing import irregular_graph  # noqa: E402
+from tests.conftest import learn_graphs  # noqa: E402
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
-def graphs_of(seeds: list[int]):
-    out = []
-    for s in seeds:
-        kind = s % 3
-        out.append(generators.grid(2 + s % 3, 3, 2.0) if kind == 0 else
-                   generators.random_euclidean(12, 20, seed=s) if kind == 1 else irregular_graph())
-    return out
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.integers(0, 30), min_size=1, max_size=3), st.integers(1, 3), st.integers(0, 1000),
        st.sampled_from([(4, 6), (3, 2)]))
 def test_compiled_sun_equals_torch(seeds, n_envs, seed, hidden):
-    graphs = graphs_of(seeds)
+    graphs = learn_graphs(seeds)
     gen = torch.Generator().manual_seed(seed)
     net = TorchSUN(*hidden, generator=gen)
     batch = GraphBatch(graphs, n_envs, "all")

@@ -25,12 +25,7 @@ from mrpatrol.models.torch_modules import EdgeIndex, TorchMNS, TorchSUN  # noqa:
 SMALL = "random:20:30:2:8:1"
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def tiny(**kw) -> A2CConfig:

@@ -43,6 +43,20 @@ LOS_PARAMS = st.sampled_from([None, {"sample_cells": 0.0}, {"sample_cells": 1.5}
 RADIO_PARAMS = {"gilbert_elliott": GE_PARAMS, "path_loss": PL_PARAMS, "line_of_sight": LOS_PARAMS}
 
 
+def team_events(draw: Any) -> tuple[list[dict[str, Any]], list[tuple[float, int]]]:
+    """Drawn joins (up to 3), fails with or without a sign-off (up to 3), or else maybe an
+    attrition of half the team: the events and the joins."""
+    joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
+    fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
+                          unique_by=lambda x: x[0]))
+    events = [{"kind": "join", "at": at, "vertex": v} for at, v in joins]
+    events += [{"kind": "fail", "at": at, "robot": r, "announce": ann} for r, at, ann in fails]
+    if not fails and draw(st.booleans()):
+        events.append({"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0],
+                       "announce": draw(st.booleans())})
+    return events, joins
+
+
 @st.composite
 def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = COMPILED,
                min_map_events: int = 0, knowledge: Any = None,
@@ -52,14 +66,7 @@ def open_world(draw: Any, maps: tuple[str, ...], strategies: tuple[str, ...] = C
     strategy to draw it from) and a radio model (one of ``radios``; ``line_of_sight`` needs
     maps with a floor plan)."""
     kw = draw(scenarios(maps, strategies))
-    joins = draw(st.lists(st.tuples(TIMES, st.integers(0, 40)), max_size=3))
-    fails = draw(st.lists(st.tuples(st.integers(0, 8), TIMES, st.booleans()), max_size=3,
-                          unique_by=lambda x: x[0]))
-    events = [{"kind": "join", "at": at, "vertex": v} for at, v in joins]
-    events += [{"kind": "fail", "at": at, "robot": r, "announce": ann} for r, at, ann in fails]
-    if not fails and draw(st.booleans()):
-        events.append({"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0],
-                       "announce": draw(st.booleans())})
+    events, joins = team_events(draw)
     if kw["strategy"] in MAP_EVENT_STRATEGIES:  # map events (global knowledge)
         for i, at, reopen in draw(st.lists(st.tuples(st.integers(0, 99), TIMES, st.sampled_from(
                 [None, 0.5, 30.0])), min_size=min_map_events, max_size=3, unique_by=lambda x: x[0])):

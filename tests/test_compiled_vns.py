@@ -59,14 +59,7 @@ def vns_open_world(draw: Any, maps: tuple[str, ...]) -> dict[str, Any]:
     """A VNS scenario with joins, fails with and without a sign-off, attrition or a radio
     model, drawn as tests/test_compiled_events.py's ``open_world`` draws them."""
     kw = draw(vns_scenarios(maps))
-    joins = draw(st.lists(st.tuples(events_test.TIMES, st.integers(0, 40)), max_size=3))
-    fails = draw(st.lists(st.tuples(st.integers(0, 8), events_test.TIMES, st.booleans()), max_size=3,
-                          unique_by=lambda x: x[0]))
-    events = [{"kind": "join", "at": at, "vertex": v} for at, v in joins]
-    events += [{"kind": "fail", "at": at, "robot": r, "announce": ann} for r, at, ann in fails]
-    if not fails and draw(st.booleans()):
-        events.append({"kind": "attrition", "fraction": 0.5, "between": [10.0, 110.0],
-                       "announce": draw(st.booleans())})
+    events, joins = events_test.team_events(draw)
     kw["events"] = events
     kw["joins"] = bool(joins)
     if not joins:
